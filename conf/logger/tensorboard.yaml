@@ -1,0 +1,2 @@
+tensorboard: true
+wandb: false

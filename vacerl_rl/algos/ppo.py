@@ -1,0 +1,242 @@
+"""PPO through TorchRL: actor-critic models, the GAE + ClipPPOLoss update, evaluation.
+
+The paper's backbone is stable-baselines3's PPO with entropy coefficient 0.001; the defaults of
+:class:`PPOConfig` are SB3's. The loop that drives these pieces lives in :mod:`vacerl_rl.train`.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Callable
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
+from torchrl.modules import ProbabilisticActor, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+__all__ = ["PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater", "evaluate_policy"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class PPOConfig:
+    """PPO hyperparameters (stable-baselines3 defaults, entropy 0.001 as in the paper).
+
+    Attributes:
+        num_envs: envs per collector (stepped as one batch).
+        n_steps: frames per env per rollout (SB3 ``n_steps``); a batch is ``num_envs * n_steps``.
+        batch_size: minibatch size.
+        n_epochs: passes over each batch.
+        lr: Adam learning rate.
+        gamma: discount.
+        gae_lambda: GAE lambda.
+        clip_range: PPO clip epsilon.
+        ent_coef: entropy bonus coefficient.
+        vf_coef: value loss coefficient.
+        max_grad_norm: gradient clipping norm.
+        normalize_advantage: normalise advantages per minibatch.
+        hidden: width of the MLP layers.
+    """
+
+    num_envs: int = 1
+    n_steps: int = 2048
+    batch_size: int = 64
+    n_epochs: int = 10
+    lr: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.001
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    normalize_advantage: bool = True
+    hidden: int = 64
+
+
+class ObsEncoder(nn.Module):
+    """Feature extractor by observation kind.
+
+    ``vector``: identity (flat float); ``grid``: a small CNN for the 7×7×3 MiniGrid view;
+    ``pixels``: a CNN for downsampled MiniHack images (H×W×3 in [0, 1]).
+
+    Examples:
+        >>> enc = ObsEncoder("grid", (7, 7, 3))
+        >>> enc(torch.zeros(5, 7, 7, 3)).shape
+        torch.Size([5, 64])
+    """
+
+    def __init__(self, kind: str, obs_shape: tuple[int, ...]) -> None:
+        super().__init__()
+        self.kind = kind
+        if kind == "vector":
+            self.net = nn.Flatten(-len(obs_shape)) if len(obs_shape) > 1 else nn.Identity()
+            self.out_dim = int(torch.Size(obs_shape).numel())
+        elif kind == "grid":
+            self.net = nn.Sequential(
+                nn.Conv2d(obs_shape[-1], 16, 2), nn.ReLU(), nn.MaxPool2d(2),
+                nn.Conv2d(16, 32, 2), nn.ReLU(), nn.Conv2d(32, 64, 2), nn.ReLU(), nn.Flatten(),
+            )
+        elif kind == "pixels":
+            self.net = nn.Sequential(
+                nn.Conv2d(obs_shape[-1], 16, 3, stride=2), nn.ReLU(),
+                nn.Conv2d(16, 32, 3, stride=2), nn.ReLU(),
+                nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(), nn.Flatten(),
+            )
+        else:
+            raise ValueError(f"Unknown observation kind {kind!r}; valid: vector, grid, pixels")
+        if kind != "vector":
+            with torch.no_grad():
+                self.out_dim = int(self._conv(torch.zeros(1, *obs_shape)).shape[-1])
+
+    def _conv(self, x: torch.Tensor) -> torch.Tensor:
+        lead = x.shape[:-3]
+        x = x.reshape(-1, *x.shape[-3:]).permute(0, 3, 1, 2)
+        return self.net(x).reshape(*lead, -1)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.kind == "vector":
+            return self.net(obs)
+        return self._conv(obs)
+
+
+def _head(in_dim: int, hidden: int, out_dim: int, out_gain: float) -> nn.Sequential:
+    net = nn.Sequential(nn.Linear(in_dim, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(),
+                        nn.Linear(hidden, out_dim))
+    for m in net:
+        if isinstance(m, nn.Linear):
+            nn.init.orthogonal_(m.weight, gain=2 ** 0.5)
+            nn.init.zeros_(m.bias)
+    nn.init.orthogonal_(net[-1].weight, gain=out_gain)
+    return net
+
+
+def make_ppo_models(
+    env: EnvBase, obs_kind: str, hidden: int = 64, obs_key: str = "observation"
+) -> tuple[ProbabilisticActor, ValueOperator]:
+    """Builds a categorical actor and a value network for a discrete-action env.
+
+    Actor and critic have separate encoders and two tanh layers of ``hidden`` units, initialised
+    orthogonally as in stable-baselines3.
+
+    Args:
+        env: the env (reads its observation and action specs).
+        obs_kind: ``"vector" | "grid" | "pixels"`` (see :class:`ObsEncoder`).
+        hidden: MLP width.
+        obs_key: observation key.
+
+    Returns:
+        ``(actor, critic)``: the actor writes ``"action"`` and ``"sample_log_prob"``; the critic
+        writes ``"state_value"``.
+    """
+    obs_shape = tuple(env.observation_spec[obs_key].shape[len(env.batch_size):])
+    n_actions = int(env.action_spec.space.n)
+    enc_a, enc_c = ObsEncoder(obs_kind, obs_shape), ObsEncoder(obs_kind, obs_shape)
+    actor_net = nn.Sequential(enc_a, _head(enc_a.out_dim, hidden, n_actions, 0.01))
+    critic_net = nn.Sequential(enc_c, _head(enc_c.out_dim, hidden, 1, 1.0))
+    actor = ProbabilisticActor(
+        TensorDictModule(actor_net, in_keys=[obs_key], out_keys=["logits"]),
+        in_keys=["logits"],
+        spec=env.full_action_spec_unbatched["action"] if hasattr(env, "full_action_spec_unbatched") else None,
+        distribution_class=torch.distributions.Categorical,
+        return_log_prob=True,
+    )
+    critic = ValueOperator(critic_net, in_keys=[obs_key])
+    return actor, critic
+
+
+class PPOUpdater:
+    """One PPO update on a collected batch: GAE per epoch, shuffled minibatches, ClipPPOLoss.
+
+    Args:
+        actor: the policy (from :func:`make_ppo_models`).
+        critic: the value network.
+        cfg: the hyperparameters.
+        reward_key: the reward GAE reads (``("next", "reward")``, which exploration transforms
+            augment with their intrinsic reward).
+
+    Examples:
+        >>> from vacerl_rl.envs import make_env
+        >>> env = make_env("FL-4x4", seed=0)
+        >>> actor, critic = make_ppo_models(env, "vector")
+        >>> updater = PPOUpdater(actor, critic, PPOConfig(n_epochs=1))
+        >>> stats = updater.update(env.rollout(64, actor))
+        >>> sorted(stats)[:2]
+        ['loss_critic', 'loss_entropy']
+    """
+
+    def __init__(self, actor: ProbabilisticActor, critic: ValueOperator, cfg: PPOConfig,
+                 generator: torch.Generator | None = None) -> None:
+        self.cfg = cfg
+        self.actor, self.critic = actor, critic
+        self.advantage = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic,
+                             average_gae=False)
+        self.loss = ClipPPOLoss(
+            actor, critic, clip_epsilon=cfg.clip_range, entropy_coeff=cfg.ent_coef,
+            critic_coeff=cfg.vf_coef, loss_critic_type="l2",
+            normalize_advantage=cfg.normalize_advantage,
+        )
+        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=1e-5)
+        self.generator = generator
+
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        """Runs ``n_epochs`` of minibatch updates on ``batch`` and returns mean losses."""
+        cfg = self.cfg
+        flat = batch.reshape(-1)
+        n = flat.shape[0]
+        totals: dict[str, float] = {}
+        count = 0
+        for _ in range(cfg.n_epochs):
+            with torch.no_grad():
+                data = self.advantage(batch).reshape(-1)
+            perm = torch.randperm(n, generator=self.generator)
+            for start in range(0, n, cfg.batch_size):
+                mb = data[perm[start:start + cfg.batch_size]]
+                out = self.loss(mb)
+                loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                nn.utils.clip_grad_norm_(self.loss.parameters(), cfg.max_grad_norm)
+                self.optimizer.step()
+                for k in ("loss_objective", "loss_critic", "loss_entropy"):
+                    totals[k] = totals.get(k, 0.0) + float(out[k].detach())
+                count += 1
+        return {k: v / max(count, 1) for k, v in totals.items()}
+
+    def state_dict(self) -> dict:
+        return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.optimizer.load_state_dict(state["optimizer"])
+
+
+@torch.no_grad()
+def evaluate_policy(
+    env: EnvBase, policy: Callable, episodes: int, max_steps: int, deterministic: bool = False
+) -> dict[str, float]:
+    """Mean return and success rate over ``episodes`` full episodes of a single env.
+
+    Args:
+        env: an unbatched env from :func:`vacerl_rl.envs.make_env` (seeded with evaluation seeds).
+        policy: the actor.
+        episodes: number of episodes.
+        max_steps: rollout cap per episode (the task's max steps).
+        deterministic: take the mode of the policy instead of sampling.
+
+    Returns:
+        ``{"eval_return": ..., "eval_success": ...}``.
+    """
+    returns, successes = [], []
+    etype = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+    with set_exploration_type(etype):
+        for _ in range(episodes):
+            td = env.rollout(max_steps, policy, break_when_any_done=True)
+            returns.append(float(td["next", "reward"].sum()))
+            successes.append(float(td["next", "success"].any()))
+    return {"eval_return": sum(returns) / episodes, "eval_success": sum(successes) / episodes}

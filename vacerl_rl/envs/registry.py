@@ -1,0 +1,220 @@
+"""Task registry: every task id of the paper as a TorchRL env (DESIGN section 3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import torch
+from gymnasium.wrappers import TimeLimit
+from torchrl.data import Categorical, Composite
+from torchrl.envs import (
+    Compose,
+    DoubleToFloat,
+    EnvBase,
+    InitTracker,
+    RewardSum,
+    StepCounter,
+    TransformedEnv,
+    default_info_dict_reader,
+)
+from torchrl.envs.libs.gym import GymWrapper
+
+from vacerl_rl.envs.wrappers import (
+    DownsampleImage,
+    FloatObservation,
+    NoisyTVWrapper,
+    OneHotObservation,
+    RestrictActions,
+    SuccessInfo,
+)
+
+__all__ = ["TaskSpec", "TASKS", "make_env", "make_gym_env", "MINIGRID_ACTIONS"]
+
+MINIGRID_ACTIONS = ("left", "right", "forward", "pickup", "drop", "toggle")
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """Static description of one task id.
+
+    Attributes:
+        id: the paper's task id (``"MG-2"``).
+        family: ``"frozenlake" | "minihack" | "minigrid" | "fetch"``.
+        max_steps: episode length limit.
+        obs_kind: ``"vector"`` (flat float), ``"grid"`` (7×7×3 MiniGrid view), ``"pixels"``
+            (H×W×3 image scaled to [0, 1]) or ``"goal"`` (Fetch dict observation).
+        source: the underlying gymnasium id or layout name.
+    """
+
+    id: str
+    family: str
+    max_steps: int
+    obs_kind: str
+    source: str
+
+    @property
+    def discrete(self) -> bool:
+        return self.family != "fetch"
+
+
+TASKS: dict[str, TaskSpec] = {
+    t.id: t
+    for t in [
+        TaskSpec("FL-4x4", "frozenlake", 100, "vector", "4x4"),
+        TaskSpec("FL-8x8", "frozenlake", 2000, "vector", "8x8"),
+        TaskSpec("MH-1", "minihack", 100, "pixels", "MiniHack-Room-5x5-v0"),
+        TaskSpec("MH-2", "minihack", 100, "pixels", "MiniHack-Room-Monster-5x5-v0"),
+        TaskSpec("MH-3", "minihack", 100, "pixels", "MiniHack-Room-Ultimate-5x5-v0"),
+        TaskSpec("MH-4", "minihack", 350, "pixels", "MiniHack-River-Narrow-v0"),
+        TaskSpec("MG-1", "minigrid", 270, "grid", "KeyCorridor"),
+        TaskSpec("MG-2", "minigrid", 500, "grid", "Blocked-2x2x2"),
+        TaskSpec("MG-3", "minigrid", 1000, "grid", "Blocked-2x3x3-distractors"),
+        TaskSpec("MG-4", "minigrid", 5000, "grid", "Blocked-3x2x2"),
+        TaskSpec("MG-2-vec", "minigrid", 500, "vector", "Blocked-2x2x2"),
+        TaskSpec("FetchReach", "fetch", 100, "goal", "FetchReach-v4"),
+        TaskSpec("FetchPush", "fetch", 100, "goal", "FetchPush-v4"),
+        TaskSpec("FetchPickAndPlace", "fetch", 100, "goal", "FetchPickAndPlace-v4"),
+    ]
+}
+
+
+def _task(task: str) -> TaskSpec:
+    if task not in TASKS:
+        raise ValueError(f"Unknown task id {task!r}. Valid ids: {', '.join(TASKS)}")
+    return TASKS[task]
+
+
+class _SelectKey(gym.ObservationWrapper):
+    def __init__(self, env: gym.Env, key: str) -> None:
+        super().__init__(env)
+        self.key = key
+        self.observation_space = env.observation_space[key]
+
+    def observation(self, observation):
+        return observation[self.key]
+
+
+def _minigrid_base(spec: TaskSpec) -> gym.Env:
+    from minigrid.wrappers import ImgObsWrapper
+
+    from vacerl_rl.envs.minigrid_layouts import BlockedRoomsEnv, KeyCorridorUnitRewardEnv
+
+    if spec.id == "MG-1":
+        env = KeyCorridorUnitRewardEnv(num_rows=1, room_size=3, max_steps=spec.max_steps)
+    elif spec.id in ("MG-2", "MG-2-vec"):
+        env = BlockedRoomsEnv(num_rooms=2, interior=2, max_steps=spec.max_steps)
+    elif spec.id == "MG-3":
+        env = BlockedRoomsEnv(num_rooms=2, interior=3, distractors=True, max_steps=spec.max_steps)
+    else:
+        env = BlockedRoomsEnv(num_rooms=3, interior=2, max_steps=spec.max_steps)
+    env = ImgObsWrapper(env)
+    env = RestrictActions(env, len(MINIGRID_ACTIONS))
+    return FloatObservation(env, flatten=spec.obs_kind == "vector")
+
+
+def make_gym_env(
+    task: str,
+    *,
+    noisy_tv: bool = False,
+    minihack_obs_key: str = "pixel_crop",
+    downsample: int = 4,
+    max_steps: int | None = None,
+) -> gym.Env:
+    """Builds the gymnasium env of a task id (before torchrl wrapping).
+
+    Args:
+        task: a key of :data:`TASKS`.
+        noisy_tv: add the "watch TV" action (discrete tasks only).
+        minihack_obs_key: the MiniHack observation key used as pixels.
+        downsample: stride of the MiniHack image downsampling.
+        max_steps: override the task's episode length.
+
+    Returns:
+        A gymnasium env whose ``info["success"]`` marks the goal-reaching step.
+    """
+    spec = _task(task)
+    limit = int(max_steps or spec.max_steps)
+    if spec.family == "frozenlake":
+        from gymnasium.envs.toy_text.frozen_lake import FrozenLakeEnv
+
+        env = OneHotObservation(FrozenLakeEnv(map_name=spec.source, is_slippery=False))
+    elif spec.family == "minigrid":
+        env = _minigrid_base(spec)
+    elif spec.family == "minihack":
+        import minihack  # noqa: F401  (registers the MiniHack ids)
+
+        env = gym.make(spec.source, observation_keys=(minihack_obs_key,), penalty_step=0.0, max_episode_steps=limit)
+        env = _SelectKey(env, minihack_obs_key)
+        if downsample > 1:
+            env = DownsampleImage(env, downsample)
+        env = FloatObservation(env, scale=1.0 / 255.0)
+    elif spec.family == "fetch":
+        import gymnasium_robotics
+
+        gym.register_envs(gymnasium_robotics)
+        if noisy_tv:
+            raise ValueError(f"noisy_tv is defined for discrete tasks only, not {task!r}")
+        env = gym.make(spec.source, max_episode_steps=limit)
+        return SuccessInfo(env, goal_conditioned=True)
+    else:  # pragma: no cover - the table above is closed
+        raise AssertionError(spec.family)
+    env = SuccessInfo(env)
+    if noisy_tv:
+        env = NoisyTVWrapper(env)
+    return TimeLimit(env, max_episode_steps=limit)
+
+
+def make_env(
+    task: str,
+    *,
+    seed: int | None = 0,
+    noisy_tv: bool = False,
+    device: str | torch.device = "cpu",
+    minihack_obs_key: str = "pixel_crop",
+    downsample: int = 4,
+    max_steps: int | None = None,
+    transforms: list | None = None,
+) -> TransformedEnv:
+    """Returns the TorchRL env of a task id.
+
+    The env is a ``GymWrapper`` (categorical actions) followed by ``StepCounter``,
+    ``InitTracker``, ``RewardSum`` (and ``DoubleToFloat`` for Fetch). Every step carries a boolean
+    ``("next", "success")``. Observations are float32 under ``"observation"`` (Fetch adds
+    ``"achieved_goal"`` and ``"desired_goal"``).
+
+    Args:
+        task: one of :data:`TASKS` (``"FL-4x4"``, ``"MG-2"``, ``"FetchReach"``, ...).
+        seed: seed of the env (maps, noise). ``None`` leaves it unseeded.
+        noisy_tv: add the Noisy-TV action (DESIGN section 3).
+        device: device of the env's tensors.
+        minihack_obs_key: MiniHack observation used as pixels.
+        downsample: MiniHack image stride.
+        max_steps: override the episode length.
+        transforms: extra torchrl transforms appended after the standard ones (an exploration
+            reward transform, for instance).
+
+    Examples:
+        >>> from vacerl_rl.envs import make_env
+        >>> env = make_env("FL-4x4", seed=0)
+        >>> env.observation_spec["observation"].shape
+        torch.Size([16])
+    """
+    spec = _task(task)
+    genv = make_gym_env(
+        task, noisy_tv=noisy_tv, minihack_obs_key=minihack_obs_key, downsample=downsample, max_steps=max_steps
+    )
+    base = GymWrapper(genv, categorical_action_encoding=True, device=device)
+    reader = default_info_dict_reader(
+        ["success"], spec=Composite(success=Categorical(2, shape=(), dtype=torch.bool), shape=())
+    )
+    base.set_info_dict_reader(reader)
+    tlist = []
+    if spec.family == "fetch":
+        tlist.append(DoubleToFloat())
+    tlist += [StepCounter(), InitTracker(), RewardSum()]
+    tlist += list(transforms or [])
+    env = TransformedEnv(base, Compose(*tlist))
+    if seed is not None:
+        env.set_seed(int(seed))
+    return env

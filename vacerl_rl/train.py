@@ -1,0 +1,62 @@
+"""``vacerl-train``: the Hydra entry point (``python -m vacerl_rl.train`` is the same program).
+
+The path from config to numbers, top to bottom:
+
+1. build the training env (``make_env`` × ``algo.num_envs``, the exploration transform on top) and
+   a separate evaluation env on disjoint seeds;
+2. build the PPO actor-critic and its :class:`~vacerl_rl.algos.ppo.PPOUpdater`;
+3. collect with a torchrl ``Collector``; for causal methods the first ``causal.head_frames`` frames
+   use a random policy (no updates) and fill the success buffer, then causal discovery runs every
+   ``causal.rebuild_every`` frames and the exploration transform gets the new graph;
+4. after every batch: PPO update; every ``eval.every`` frames: evaluation, a row in ``metrics.csv``;
+5. at the end: ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from pathlib import Path
+
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from vacerl_rl.config import register_configs
+from vacerl_rl.runner import Runner
+
+__all__ = ["main", "run"]
+
+log = logging.getLogger(__name__)
+
+CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
+
+register_configs()
+
+
+def run(cfg: DictConfig, run_dir: str | os.PathLike) -> dict:
+    """Runs one training job described by ``cfg`` and writes its outputs in ``run_dir``.
+
+    Returns:
+        The summary dict (also written to ``run_dir/summary.json``).
+    """
+    torch.set_num_threads(int(cfg.torch_threads))
+    runner = Runner(cfg, Path(run_dir))
+    summary = runner.train()
+    return summary
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
+def main(cfg: DictConfig) -> float:
+    """Hydra main: returns the final evaluation success (for sweepers)."""
+    run_dir = hydra.core.hydra_config.HydraConfig.get().runtime.output_dir
+    log.info("run dir: %s", run_dir)
+    summary = run(cfg, run_dir)
+    log.info("summary: %s", json.dumps(summary))
+    return float(summary["eval_success"])
+
+
+if __name__ == "__main__":
+    main()
