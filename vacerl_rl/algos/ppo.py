@@ -165,7 +165,9 @@ class PPOUpdater:
         >>> env = make_env("FL-4x4", seed=0)
         >>> actor, critic = make_ppo_models(env, "vector")
         >>> updater = PPOUpdater(actor, critic, PPOConfig(n_epochs=1))
-        >>> stats = updater.update(env.rollout(64, actor))
+        >>> with torch.no_grad():
+        ...     batch = env.rollout(64, actor)
+        >>> stats = updater.update(batch)
         >>> sorted(stats)[:2]
         ['loss_critic', 'loss_entropy']
     """

@@ -1,0 +1,80 @@
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf.errors import ConfigKeyError, ValidationError
+
+from vacerl_rl.train import CONF_DIR
+
+ENV = {**os.environ, "HYDRA_FULL_ERROR": "1"}
+
+
+def _train(args, cwd, timeout=300):
+    return subprocess.run([sys.executable, "-m", "vacerl_rl.train", *args], cwd=cwd, env=ENV,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("task,extra", [("FL-4x4", []), ("MG-2", ["algo.n_steps=128"]),
+                                        ("MH-1", ["algo.n_steps=128"])])
+def test_cli_smoke(tmp_path, task, extra):
+    out = tmp_path / "run"
+    r = _train([f"task={task}", "frames=256", "eval.episodes=2", "logger.progress=false",
+                f"hydra.run.dir={out}", *extra], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["task"] == task and s["frames"] >= 256 and 0.0 <= s["eval_success"] <= 1.0
+    assert {"eval_return", "eval_success", "frames", "wall_s", "fps", "seed", "exploration"} <= set(s)
+    assert (out / ".hydra" / "config.yaml").exists()
+    header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["frames", "eval_return", "eval_success", "fps"]
+
+
+def test_cli_multirun_joblib(tmp_path):
+    r = _train(["-m", "seed=0,1", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "frames=256",
+                "algo.n_steps=128", "eval.episodes=2", "logger.progress=false",
+                f"hydra.sweep.dir={tmp_path / 'mr'}"], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    summaries = sorted(Path(tmp_path / "mr").glob("*/summary.json"))
+    assert len(summaries) == 2
+    assert {json.loads(p.read_text())["seed"] for p in summaries} == {0, 1}
+
+
+def test_cli_unknown_key_names_it(tmp_path):
+    r = _train(["frame=10"], cwd=tmp_path)
+    assert r.returncode != 0
+    assert "Could not override 'frame'" in r.stderr
+
+
+def test_cli_unknown_task_lists_options(tmp_path):
+    r = _train(["task=MG-9"], cwd=tmp_path)
+    assert r.returncode != 0
+    assert "MG-9" in r.stderr and "FL-4x4" in r.stderr
+
+
+def _compose(overrides):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def test_wrong_type_fails_at_start():
+    with pytest.raises((ConfigCompositionException, ValidationError)) as e:
+        _compose(["frames=many"])
+    assert "frames" in str(e.value) or "many" in str(e.value.__cause__)
+
+
+def test_unknown_nested_key():
+    with pytest.raises((ConfigCompositionException, ConfigKeyError)) as e:
+        _compose(["causal.MM=3"])
+    assert "MM" in str(e.value) or "MM" in str(e.value.__cause__)
+
+
+def test_defaults_follow_the_paper():
+    cfg = _compose([])
+    assert cfg.algo.ent_coef == 0.001 and cfg.algo.n_steps == 2048 and cfg.algo.batch_size == 64
+    assert cfg.eval.episodes == 50
+    assert (cfg.causal.T, cfg.causal.F_s, cfg.causal.Q_s, cfg.causal.phi_causal) == (10, 600, 600, 0.7)

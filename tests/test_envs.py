@@ -1,0 +1,173 @@
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from vacerl_rl.envs import TASKS, BlockedRoomsEnv, make_env
+from vacerl_rl.envs.scripted import FROZENLAKE_4X4_SOLUTION, solve_blocked_rooms
+
+EXPECTED_OBS = {
+    "FL-4x4": (16,), "FL-8x8": (64,), "MG-1": (7, 7, 3), "MG-2": (7, 7, 3), "MG-3": (7, 7, 3),
+    "MG-4": (7, 7, 3), "MG-2-vec": (147,), "MH-1": (36, 36, 3), "MH-2": (36, 36, 3),
+    "MH-3": (36, 36, 3), "MH-4": (36, 36, 3), "FetchReach": (10,), "FetchPush": (25,),
+    "FetchPickAndPlace": (25,),
+}
+EXPECTED_ACTIONS = {"FL": 4, "MG": 6, "MH": 8}
+
+
+@pytest.mark.parametrize("task", list(TASKS))
+def test_specs(task):
+    env = make_env(task, seed=0)
+    check_env_specs(env)
+    obs = env.observation_spec["observation"]
+    assert tuple(obs.shape) == EXPECTED_OBS[task]
+    assert obs.dtype == torch.float32
+    assert env.observation_spec["success"].dtype == torch.bool
+    if TASKS[task].discrete:
+        assert env.action_spec.dtype == torch.int64
+        assert env.action_spec.space.n == EXPECTED_ACTIONS[task[:2]]
+    else:
+        assert tuple(env.action_spec.shape) == (4,)
+        assert tuple(env.observation_spec["desired_goal"].shape) == (3,)
+
+
+@pytest.mark.parametrize("task", ["FL-4x4", "MG-2", "MH-1"])
+def test_specs_noisy_tv(task):
+    env = make_env(task, seed=0, noisy_tv=True)
+    check_env_specs(env)
+    assert env.action_spec.space.n == EXPECTED_ACTIONS[task[:2]] + 1
+
+
+def test_unknown_task_lists_valid_ids():
+    with pytest.raises(ValueError) as e:
+        make_env("MG-9", seed=0)
+    assert "MG-9" in str(e.value) and "FL-4x4" in str(e.value) and "FetchPush" in str(e.value)
+
+
+def _unwrapped(env):
+    return env.base_env._env.unwrapped
+
+
+def _grid_objects(un, kind):
+    return [c for c in un.grid.grid if c is not None and c.type == kind]
+
+
+@pytest.mark.parametrize("task,rooms,interior,max_steps", [("MG-2", 2, 2, 500), ("MG-3", 2, 3, 1000),
+                                                           ("MG-4", 3, 2, 5000)])
+def test_blocked_layouts(task, rooms, interior, max_steps):
+    for seed in range(5):
+        env = make_env(task, seed=seed)
+        env.reset()
+        un = _unwrapped(env)
+        assert isinstance(un, BlockedRoomsEnv)
+        assert un.num_cols == rooms and un.room_size == interior + 2 and un.max_steps == max_steps
+        doors = _grid_objects(un, "door")
+        assert len(doors) == rooms - 1 and all(d.is_locked for d in doors)
+        for door in doors:
+            x, y = door.cur_pos
+            blocker = un.grid.get(x - 1, y)
+            assert blocker is not None and blocker.type == "ball"
+        key_colors = [k.color for k in _grid_objects(un, "key")]
+        for door in doors:
+            assert door.color in key_colors
+        boxes = _grid_objects(un, "box")
+        assert len(boxes) == 1 and boxes[0].color == "blue"
+        assert boxes[0].cur_pos[0] > max(d.cur_pos[0] for d in doors)  # in the rightmost room
+        if task == "MG-3":
+            assert len(_grid_objects(un, "ball")) == 2  # blocker + distractor
+            assert len(_grid_objects(un, "key")) == 2  # door key + distractor
+            assert len(un.distractor_objs) == 2
+        assert env.base_env._env._max_episode_steps == max_steps
+
+
+def test_mg1_layout():
+    env = make_env("MG-1", seed=0)
+    env.reset()
+    un = _unwrapped(env)
+    assert un.num_rows == 1 and un.room_size == 3 and un.max_steps == 270
+    assert any(d.is_locked for d in _grid_objects(un, "door"))
+
+
+def _replay(env, actions):
+    td = env.reset()
+    succ, done = [], []
+    for a in actions:
+        td["action"] = torch.tensor(a)
+        td = env.step(td)
+        succ.append(bool(td["next", "success"]))
+        done.append(bool(td["next", "done"]))
+        td = td["next"]
+    return succ, done, td
+
+
+def test_scripted_mg2_success_on_last_step():
+    for seed in (0, 3, 8):
+        env = make_env("MG-2", seed=seed)
+        env.reset()
+        plan = solve_blocked_rooms(_unwrapped(env))
+        env = make_env("MG-2", seed=seed)
+        succ, done, _ = _replay(env, plan)
+        assert succ[-1] and not any(succ[:-1])
+        assert done[-1] and not any(done[:-1])
+
+
+def test_scripted_frozenlake_success_on_last_step():
+    env = make_env("FL-4x4", seed=0)
+    succ, done, td = _replay(env, FROZENLAKE_4X4_SOLUTION)
+    assert succ == [False] * 5 + [True]
+    assert done[-1]
+    assert float(td["episode_reward"]) == 1.0
+
+
+def test_frozenlake_hole_is_not_success():
+    env = make_env("FL-4x4", seed=0)
+    succ, done, _ = _replay(env, [2, 1])  # (0,1) then (1,1): a hole
+    assert done[-1] and not any(succ)
+
+
+@pytest.mark.parametrize("task,tv", [("MG-2", 6), ("FL-4x4", 4)])
+def test_noisy_tv(task, tv):
+    env = make_env(task, seed=0, noisy_tv=True)
+    td = env.reset()
+    un = _unwrapped(env)
+    pos = un.agent_pos if hasattr(un, "agent_pos") else un.s
+    pos = tuple(np.atleast_1d(pos))
+    noise = []
+    for _ in range(40):
+        td["action"] = torch.tensor(tv)
+        td = env.step(td)
+        noise.append(td["next", "observation"])
+        assert not bool(td["next", "done"])
+        td = td["next"]
+    noise = torch.stack(noise)
+    assert abs(float(noise.mean())) < 0.1
+    assert abs(float(noise.std()) - 1.0) < 0.1
+    pos_after = un.agent_pos if hasattr(un, "agent_pos") else un.s
+    assert tuple(np.atleast_1d(pos_after)) == pos
+    assert int(td["step_count"]) == 40
+
+
+def test_noisy_tv_steps_count_towards_limit():
+    env = make_env("FL-4x4", seed=0, noisy_tv=True, max_steps=10)
+    td = env.reset()
+    for i in range(10):
+        td["action"] = torch.tensor(4)
+        td = env.step(td)
+        assert bool(td["next", "truncated"]) == (i == 9)
+        td = td["next"]
+
+
+@pytest.mark.parametrize("task", ["MG-2", "MG-1", "FL-4x4", "MH-1"])
+def test_seeding(task):
+    a = make_env(task, seed=1).reset()["observation"]
+    b = make_env(task, seed=1).reset()["observation"]
+    assert torch.equal(a, b)
+    if task.startswith("MG"):
+        maps = {str(_layout(task, s)) for s in range(4)}
+        assert len(maps) > 1
+
+
+def _layout(task, seed):
+    env = make_env(task, seed=seed)
+    env.reset()
+    return _unwrapped(env).grid.encode().tobytes()

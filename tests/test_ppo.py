@@ -1,0 +1,48 @@
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from vacerl_rl.algos.ppo import ObsEncoder, PPOConfig, PPOUpdater, make_ppo_models
+from vacerl_rl.envs import make_env
+from vacerl_rl.train import CONF_DIR, run
+
+
+def _cfg(overrides):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+@pytest.mark.parametrize("kind,shape", [("vector", (16,)), ("grid", (7, 7, 3)), ("pixels", (36, 36, 3))])
+def test_encoder_shapes(kind, shape):
+    enc = ObsEncoder(kind, shape)
+    assert enc(torch.zeros(4, 3, *shape)).shape == (4, 3, enc.out_dim)
+
+
+def test_ppo_update_changes_policy_and_uses_torchrl_loss():
+    env = make_env("FL-4x4", seed=0)
+    actor, critic = make_ppo_models(env, "vector")
+    up = PPOUpdater(actor, critic, PPOConfig(n_epochs=2, batch_size=32))
+    before = [p.clone() for p in actor.parameters()]
+    with torch.no_grad():
+        td = env.rollout(128, actor, break_when_any_done=False)
+    stats = up.update(td)
+    assert set(stats) == {"loss_objective", "loss_critic", "loss_entropy"}
+    assert any(not torch.equal(a, b) for a, b in zip(before, actor.parameters()))
+
+
+def test_ppo_solves_frozenlake_4x4(tmp_path):
+    cfg = _cfg(["task=FL-4x4", "algo=ppo_small", "frames=12288", "eval.episodes=50", "seed=0",
+                "logger.progress=false"])
+    summary = run(cfg, tmp_path)
+    assert summary["eval_success"] >= 0.9
+    assert summary["frames"] == 12288
+
+
+def test_same_seed_same_numbers(tmp_path):
+    over = ["task=FL-4x4", "algo=ppo_small", "frames=512", "eval.episodes=5", "seed=3", "logger.progress=false"]
+    a = run(_cfg(over), tmp_path / "a")
+    b = run(_cfg(over), tmp_path / "b")
+    assert a["eval_return"] == b["eval_return"] and a["eval_success"] == b["eval_success"]
+    ma = (tmp_path / "a" / "metrics.csv").read_text().splitlines()[1].split(",")[:3]
+    mb = (tmp_path / "b" / "metrics.csv").read_text().splitlines()[1].split(",")[:3]
+    assert ma == mb

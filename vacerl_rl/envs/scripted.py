@@ -1,0 +1,119 @@
+"""Scripted solvers: known-good action sequences for tests and for seeding the success buffer.
+
+:func:`solve_blocked_rooms` plans on a copy of a reset :class:`BlockedRoomsEnv` (or MG-1's Key
+Corridor) with breadth-first search over (x, y, direction) and returns the actions that solve it:
+move the blocking ball, take the key, open the door, drop the key, pick up the target.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections import deque
+
+__all__ = ["FROZENLAKE_4X4_SOLUTION", "solve_blocked_rooms"]
+
+#: LEFT=0, DOWN=1, RIGHT=2, UP=3 on the 4x4 map SFFF/FHFH/FFFH/HFFG
+FROZENLAKE_4X4_SOLUTION = (1, 1, 2, 2, 1, 2)
+
+_LEFT, _RIGHT, _FORWARD, _PICKUP, _DROP, _TOGGLE = range(6)
+_DIRS = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+
+
+def _passable(env, x: int, y: int) -> bool:
+    cell = env.grid.get(x, y)
+    return cell is None or cell.can_overlap()
+
+
+def _plan_to_face(env, target: tuple[int, int], forbid: set | None = None) -> list[int] | None:
+    """Shortest left/right/forward sequence after which the agent faces ``target``."""
+    forbid = forbid or set()
+    start = (int(env.agent_pos[0]), int(env.agent_pos[1]), int(env.agent_dir))
+    prev = {start: None}
+    q = deque([start])
+    while q:
+        x, y, d = s = q.popleft()
+        dx, dy = _DIRS[d]
+        if (x + dx, y + dy) == tuple(target):
+            acts = []
+            while prev[s] is not None:
+                s, a = prev[s]
+                acts.append(a)
+            return acts[::-1]
+        nxt = [((x, y, (d - 1) % 4), _LEFT), ((x, y, (d + 1) % 4), _RIGHT)]
+        fx, fy = x + dx, y + dy
+        if _passable(env, fx, fy) and (fx, fy) not in forbid:
+            nxt.append(((fx, fy, d), _FORWARD))
+        for ns, a in nxt:
+            if ns not in prev:
+                prev[ns] = (s, a)
+                q.append(ns)
+    return None
+
+
+def _do(env, actions: list[int], out: list[int]) -> None:
+    for a in actions:
+        env.step(a)
+        out.append(a)
+
+
+def _face_and(env, target, action: int, out: list[int], forbid: set | None = None) -> None:
+    plan = _plan_to_face(env, target, forbid)
+    if plan is None:
+        raise RuntimeError(f"no path to face {target}")
+    _do(env, plan + [action], out)
+
+
+def _drop_somewhere(env, avoid: set, must_reach: list, out: list[int]) -> None:
+    """Drops the carried object on a reachable empty cell not in ``avoid`` that leaves every cell of
+    ``must_reach`` faceable."""
+    from minigrid.core.world_object import Wall
+
+    w, h = env.grid.width, env.grid.height
+    cands = []
+    for x in range(1, w - 1):
+        for y in range(1, h - 1):
+            if env.grid.get(x, y) is None and (x, y) not in avoid and (x, y) != tuple(env.agent_pos):
+                plan = _plan_to_face(env, (x, y), forbid={(x, y)})
+                if plan is not None:
+                    cands.append((len(plan), x, y, plan))
+    must_reach = [t for t in must_reach if _plan_to_face(env, t) is not None]
+    for _, x, y, plan in sorted(cands):
+        env.grid.set(x, y, Wall())
+        ok = all(_plan_to_face(env, t) is not None for t in must_reach)
+        env.grid.set(x, y, None)
+        if ok:
+            _do(env, plan + [_DROP], out)
+            return
+    raise RuntimeError("nowhere to drop")
+
+
+def solve_blocked_rooms(env) -> list[int]:
+    """Returns an action sequence that solves a freshly reset MG-2 / MG-3 / MG-4 layout.
+
+    Args:
+        env: the *unwrapped* :class:`~vacerl_rl.envs.BlockedRoomsEnv`, right after ``reset``. It is
+            not modified (the plan runs on a deep copy).
+
+    Returns:
+        The actions (MiniGrid indices 0..5); replaying them on the same env solves it.
+    """
+    sim = copy.deepcopy(env)
+    out: list[int] = []
+    door_fronts = {(d.cur_pos[0] - 1, d.cur_pos[1]) for d in sim.doors}
+    door_cells = {tuple(d.cur_pos) for d in sim.doors}
+    for door, ball, key in zip(sim.doors, sim.blockers, sim.keys):
+        front = (door.cur_pos[0] - 1, door.cur_pos[1])
+        _face_and(sim, front, _PICKUP, out)  # lift the ball off the door
+        _drop_somewhere(sim, door_fronts | door_cells | {tuple(key.cur_pos)},
+                        [tuple(key.cur_pos), front], out)
+        _face_and(sim, tuple(key.cur_pos), _PICKUP, out)
+        _face_and(sim, tuple(door.cur_pos), _TOGGLE, out)
+        if sim.grid.get(*door.cur_pos).is_locked:
+            raise RuntimeError("door did not open")
+        rest = [tuple(sim.obj.cur_pos)] + [(d.cur_pos[0] - 1, d.cur_pos[1]) for d in sim.doors[1:]]
+        rest += [tuple(b.cur_pos) for b in sim.blockers] + [tuple(k.cur_pos) for k in sim.keys if k is not key]
+        _drop_somewhere(sim, door_fronts | door_cells, rest, out)
+    _face_and(sim, tuple(sim.obj.cur_pos), _PICKUP, out)
+    if sim.carrying is not sim.obj:
+        raise RuntimeError("target not picked up")
+    return out
