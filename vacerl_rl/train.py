@@ -17,12 +17,11 @@ from __future__ import annotations
 import json
 import logging
 import os
-import time
 from pathlib import Path
 
 import hydra
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from vacerl_rl.config import register_configs
 from vacerl_rl.runner import Runner

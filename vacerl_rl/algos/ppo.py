@@ -151,7 +151,7 @@ def make_ppo_models(
 
 
 class PPOUpdater:
-    """One PPO update on a collected batch: GAE per epoch, shuffled minibatches, ClipPPOLoss.
+    """One PPO update on a collected batch: GAE, shuffled minibatches, ClipPPOLoss.
 
     Args:
         actor: the policy (from :func:`make_ppo_models`).
@@ -183,32 +183,31 @@ class PPOUpdater:
             critic_coeff=cfg.vf_coef, loss_critic_type="l2",
             normalize_advantage=cfg.normalize_advantage,
         )
-        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=1e-5)
+        self._params = list(self.loss.parameters())
+        self.optimizer = torch.optim.Adam(self._params, lr=cfg.lr, eps=1e-5)
         self.generator = generator
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
-        """Runs ``n_epochs`` of minibatch updates on ``batch`` and returns mean losses."""
+        """GAE once, then ``n_epochs`` of shuffled minibatch updates; returns the mean losses."""
         cfg = self.cfg
-        flat = batch.reshape(-1)
-        n = flat.shape[0]
-        totals: dict[str, float] = {}
+        with torch.no_grad():  # advantages once per rollout, as stable-baselines3 does
+            data = self.advantage(batch).reshape(-1)
+        n = data.shape[0]
+        totals = torch.zeros(3)
         count = 0
         for _ in range(cfg.n_epochs):
-            with torch.no_grad():
-                data = self.advantage(batch).reshape(-1)
-            perm = torch.randperm(n, generator=self.generator)
+            shuffled = data[torch.randperm(n, generator=self.generator)]
             for start in range(0, n, cfg.batch_size):
-                mb = data[perm[start:start + cfg.batch_size]]
-                out = self.loss(mb)
+                out = self.loss(shuffled[start:start + cfg.batch_size])
                 loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
-                nn.utils.clip_grad_norm_(self.loss.parameters(), cfg.max_grad_norm)
+                nn.utils.clip_grad_norm_(self._params, cfg.max_grad_norm)
                 self.optimizer.step()
-                for k in ("loss_objective", "loss_critic", "loss_entropy"):
-                    totals[k] = totals.get(k, 0.0) + float(out[k].detach())
+                totals += torch.stack([out["loss_objective"], out["loss_critic"], out["loss_entropy"]]).detach()
                 count += 1
-        return {k: v / max(count, 1) for k, v in totals.items()}
+        totals = (totals / max(count, 1)).tolist()
+        return dict(zip(("loss_objective", "loss_critic", "loss_entropy"), totals))
 
     def state_dict(self) -> dict:
         return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}

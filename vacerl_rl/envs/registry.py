@@ -11,7 +11,6 @@ from torchrl.data import Categorical, Composite
 from torchrl.envs import (
     Compose,
     DoubleToFloat,
-    EnvBase,
     InitTracker,
     RewardSum,
     StepCounter,

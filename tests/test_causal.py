@@ -1,0 +1,200 @@
+import warnings
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from vacerl_rl.causal import (
+    CausalDiscovery,
+    CausalDiscoveryConfig,
+    CausalGraph,
+    SCMLearner,
+    build_samples,
+    causal_tree,
+    edges_from_eta,
+    greedy_group,
+    match,
+    step_vectors,
+    synthetic_episodes,
+)
+
+A, B, C, G = (1, 0), (5, 1), (9, 2), (15, 3)
+TINY = dict(T=1, F_s=5, Q_s=5, tf_epochs=1)
+
+
+def test_step_vectors_one_hot_action():
+    v = step_vectors(torch.eye(3)[[0, 2]], torch.tensor([1, 0]), 2)
+    assert v.tolist() == [[1, 0, 0, 0, 1], [0, 0, 1, 1, 0]]
+
+
+def test_match_modes_and_ties():
+    nodes = torch.tensor([[1.0, 0, 0, 1, 0], [1.0, 0.05, 0, 1, 0], [0, 1.0, 0, 0, 1]])
+    steps = torch.tensor([[1.0, 0, 0, 1, 0], [1.0, 0.02, 0, 1, 0], [1.0, 0, 0, 0, 1], [0, 0, 1.0, 1, 0]])
+    assert match(steps, nodes, "exact", 0.9, 2).tolist() == [0, -1, -1, -1]
+    # same action and cos(o, o') > 0.9: the first (highest-score) similar node wins
+    assert match(steps, nodes, "obs_cos", 0.9, 2).tolist() == [0, 0, -1, -1]
+    assert match(steps, nodes, "step_cos", 0.95, None).tolist() == [0, 0, -1, -1]
+    with pytest.raises(ValueError, match="Unknown similarity mode 'fuzzy'"):
+        match(steps, nodes, "fuzzy", 0.9, 2)
+
+
+def test_near_duplicates_collapse_into_one_node():
+    g = torch.Generator().manual_seed(0)
+    base = torch.randn(3, 6, generator=g)
+    cands = torch.cat([base[0] + 0.01 * torch.randn(4, 6, generator=g), base[1:2], base[0:1] * 1.02, base[2:3]])
+    kept = greedy_group(cands, 10, "step_cos", 0.9, None)
+    assert kept.tolist() == [0, 4, 6]
+
+
+def test_edges_eq4():
+    eta = torch.tensor([[0.0, 2.0, 1.0], [0.5, 0.0, -1.0], [1.5, 3.0, 0.0]])
+    e = edges_from_eta(eta, 0.7)
+    # e_ij iff eta_ij > eta_ji and sigmoid(eta_ij) > 0.7 (logit 0.847)
+    assert e.int().tolist() == [[0, 1, 0], [0, 0, 0], [1, 1, 0]]
+
+
+def test_tree_depths_attention_order_and_cycles():
+    A_ = torch.zeros(5, 5, dtype=torch.bool)
+    A_[0, 1] = True  # 1 -> root
+    A_[1, 2] = True  # 2 -> 1
+    A_[2, 3] = True  # 3 -> 2
+    A_[3, 1] = True  # 1 -> 3 : a cycle
+    A_[1, 4] = True  # 4 -> 1 but score(4) < score(1)
+    scores = torch.tensor([float("inf"), 0.5, 0.6, 0.9, 0.1])
+    assert causal_tree(A_, scores).tolist() == [0, 1, 2, 3, -1]
+    assert causal_tree(A_, scores, attention_order=False).tolist() == [0, 1, 2, 3, 2]
+
+
+def test_build_samples_latest_earlier_occurrence_and_merge():
+    # episode: n2(v=a) n1 n2(v=b) n0 ; vectors differ for the two n2 occurrences
+    steps = torch.tensor([[[1.0, 0], [0, 1.0], [2.0, 0], [3.0, 3.0]]] * 2)
+    node = torch.tensor([[2, 1, 2, 0]] * 2)
+    s = build_samples(steps, node, 3)
+    assert len(s) == 3 and s.count.tolist() == [2.0, 2.0, 2.0]
+    by_target = {int(t): s.slot_id[k] for k, t in enumerate(s.target_node)}
+    vec = s.vectors
+    # target node 0 (the goal): latest n2 is the second one (2, 0); n1 present
+    assert vec[by_target[0][2]].tolist() == [2.0, 0.0] and by_target[0][1] >= 0 and by_target[0][0] == -1
+    assert vec[by_target[1][2]].tolist() == [1.0, 0.0] and by_target[1][1] == -1
+
+
+def test_scm_recovers_chain_on_clean_sequences():
+    steps = torch.eye(3)[torch.tensor([[2, 1, 0]] * 10)]
+    node = torch.tensor([[2, 1, 0]] * 10)
+    torch.manual_seed(0)
+    learner = SCMLearner(3, 3, H=20, generator=torch.Generator().manual_seed(0))
+    learner.fit(build_samples(steps, node, 3), T=10, F_s=200, Q_s=200)
+    sig = torch.sigmoid(learner.eta)
+    assert sig[0, 1] > 0.8  # B causes the goal
+    assert sig[0, 1] > sig[0, 2]  # B, not A, is the goal's direct parent
+    e = edges_from_eta(learner.eta, 0.7)
+    assert bool(e[0, 1]) and not bool(e[1, 0]) and not bool(e[0, 2])
+
+
+def _chain(n=30, seed=0, **kw):
+    return synthetic_episodes([[A], [B], [C]], G, n, seed=seed, **kw)
+
+
+def test_discovery_writes_keys_and_graph():
+    eps = _chain()
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=8, **TINY), n_actions=4, seed=0)
+    out = cd(eps)
+    g = cd.graph
+    assert g.num_nodes == 8 and int(g.depth[0]) == 0
+    assert out["causal", "node"].shape == eps.shape
+    last = eps["mask"].sum(-1) - 1
+    assert (out["causal", "node"][torch.arange(30), last] == 0).all()
+    # the root is the goal step
+    assert int(g.obs[0].argmax()) == G[0] and int(g.actions[0]) == G[1]
+    assert {"phase1_s", "phase2_s", "phase3_s", "nodes", "edges", "height"} <= set(cd.last_info)
+
+
+def test_same_seed_same_graph_and_roundtrips(tmp_path):
+    eps = _chain()
+    graphs = []
+    for _ in range(2):
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=6, T=1, F_s=20, Q_s=20, tf_epochs=2), n_actions=4, seed=7)
+        cd(eps.clone())
+        graphs.append(cd.graph)
+    a, b = graphs
+    assert torch.equal(a.steps, b.steps) and torch.equal(a.eta, b.eta) and torch.equal(a.depth, b.depth)
+    c = CausalGraph.from_json(a.to_json())
+    assert torch.equal(c.steps, a.steps) and torch.equal(c.adjacency, a.adjacency) and torch.equal(c.eta, a.eta)
+    assert torch.equal(c.depth, a.depth) and c.mode == a.mode and c.n_actions == 4
+    a.save(tmp_path / "g.json")
+    d = CausalGraph.load(tmp_path / "g.json")
+    assert torch.equal(d.match(a.steps), torch.arange(a.num_nodes))
+    assert "digraph" in a.to_dot() and "n0" in a.to_dot()
+    a.draw(tmp_path / "g.png")
+    assert (tmp_path / "g.png").stat().st_size > 1000
+
+
+def test_empty_buffer_raises():
+    eps = TensorDict({"observation": torch.zeros(0, 5, 4), "action": torch.zeros(0, 5, dtype=torch.long),
+                      "mask": torch.zeros(0, 5, dtype=torch.bool)}, batch_size=[0, 5])
+    with pytest.raises(ValueError, match="at least one successful episode"):
+        CausalDiscovery(CausalDiscoveryConfig(**TINY), n_actions=2)(eps)
+
+
+def test_nan_observation_raises():
+    eps = _chain(5)
+    eps["observation"][2, 1, 0] = float("nan")
+    with pytest.raises(ValueError, match=r"NaN or inf in observations \(episode 2, step 1\)"):
+        CausalDiscovery(CausalDiscoveryConfig(**TINY), n_actions=4)(eps)
+
+
+def test_fewer_distinct_steps_than_m_warns_and_shrinks():
+    eps = synthetic_episodes([[A], [B]], G, 4, n_noise_kinds=1, noise_per_episode=(0, 0), seed=0)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=10, **TINY), n_actions=4)
+        cd(eps)
+    assert cd.graph.num_nodes == 3
+    assert any("Only 2 distinct crucial steps" in str(x.message) for x in w)
+
+
+def test_one_episode_and_length_one_episodes():
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=4, **TINY), n_actions=4)
+    cd(_chain(1))
+    assert 2 <= cd.graph.num_nodes <= 4
+    eps = TensorDict({"observation": torch.eye(4)[torch.tensor([[3], [3]])], "action": torch.zeros(2, 1, dtype=torch.long),
+                      "mask": torch.ones(2, 1, dtype=torch.bool)}, batch_size=[2, 1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cd(eps)
+    assert cd.graph.num_nodes == 1 and cd.graph.height == 0
+
+
+def test_real_mg2_episodes_through_the_stage():
+    from vacerl_rl.envs import MINIGRID_ACTIONS, make_env
+    from vacerl_rl.envs.scripted import solve_blocked_rooms
+
+    obs_eps, act_eps = [], []
+    for seed in range(4):
+        env = make_env("MG-2", seed=seed)
+        td = env.reset()
+        plan = solve_blocked_rooms(env.base_env._env.unwrapped)
+        obs, acts = [], []
+        for a in plan:
+            obs.append(td["observation"])
+            acts.append(a)
+            td["action"] = torch.tensor(a)
+            td = env.step(td)
+            td = td["next"]
+        obs_eps.append(torch.stack(obs))
+        act_eps.append(torch.tensor(acts))
+    L = max(len(a) for a in act_eps)
+    o = torch.zeros(4, L, 7, 7, 3)
+    a = torch.zeros(4, L, dtype=torch.long)
+    m = torch.zeros(4, L, dtype=torch.bool)
+    for e in range(4):
+        n = len(act_eps[e])
+        o[e, :n], a[e, :n], m[e, :n] = obs_eps[e], act_eps[e], True
+    eps = TensorDict({"observation": o, "action": a, "mask": m}, batch_size=[4, L])
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=12, mode="obs_cos", phi_sim=0.9, T=1, F_s=20, Q_s=20, tf_epochs=2,
+                                               action_names=list(MINIGRID_ACTIONS)), n_actions=6)
+    cd(eps)
+    g = cd.graph
+    assert MINIGRID_ACTIONS[int(g.actions[0])] == "pickup"  # the goal step picks up the box
+    assert 2 <= g.num_nodes <= 12 and [int(x) for x in g.obs_shape] == [7, 7, 3]
+    assert (eps["causal", "node"][m] >= -1).all()

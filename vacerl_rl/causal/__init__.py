@@ -1,0 +1,25 @@
+"""Causal discovery: crucial steps (Phase 1), SCM structure (Phase 2), causal tree (Phase 3)."""
+
+from vacerl_rl.causal.attention import StepTransformer
+from vacerl_rl.causal.discovery import CausalDiscovery, CausalDiscoveryConfig
+from vacerl_rl.causal.graph import CausalGraph
+from vacerl_rl.causal.scm import SCMLearner, SlotMLP, build_samples, edges_from_eta
+from vacerl_rl.causal.steps import greedy_group, match, step_vectors
+from vacerl_rl.causal.synthetic import synthetic_episodes
+from vacerl_rl.causal.tree import causal_tree
+
+__all__ = [
+    "CausalDiscovery",
+    "CausalDiscoveryConfig",
+    "CausalGraph",
+    "SCMLearner",
+    "SlotMLP",
+    "StepTransformer",
+    "build_samples",
+    "causal_tree",
+    "edges_from_eta",
+    "greedy_group",
+    "match",
+    "step_vectors",
+    "synthetic_episodes",
+]

@@ -1,0 +1,138 @@
+"""Phase 1: the StepTransformer and the attention score of every step (DESIGN section 4)."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+__all__ = ["StepTransformer", "train_step_transformer", "attention_scores"]
+
+
+class StepTransformer(nn.Module):
+    """Predicts the last step of an episode from the steps before it.
+
+    ``nn.Transformer(d_model=128, 2 encoder + 2 decoder layers, dropout 0.1)`` over a learned
+    linear embedding of step vectors plus a learned positional embedding; the decoder reads one
+    learned query token; a linear head outputs the predicted step vector.
+
+    Args:
+        step_dim: length of a step vector.
+        max_len: longest source sequence.
+        d_model: model width.
+        nhead: attention heads.
+        layers: encoder and decoder layers each.
+        dropout: dropout.
+
+    Examples:
+        >>> tf = StepTransformer(step_dim=20, max_len=16)
+        >>> src = torch.zeros(3, 16, 20); pad = torch.zeros(3, 16, dtype=torch.bool)
+        >>> tf(src, pad).shape
+        torch.Size([3, 20])
+    """
+
+    def __init__(self, step_dim: int, max_len: int, d_model: int = 128, nhead: int = 4,
+                 layers: int = 2, dropout: float = 0.1) -> None:
+        super().__init__()
+        self.embed = nn.Linear(step_dim, d_model)
+        self.pos = nn.Embedding(max_len, d_model)
+        self.query = nn.Parameter(torch.randn(1, 1, d_model) * 0.02)
+        self.transformer = nn.Transformer(
+            d_model=d_model, nhead=nhead, num_encoder_layers=layers, num_decoder_layers=layers,
+            dim_feedforward=4 * d_model, dropout=dropout, batch_first=True,
+        )
+        self.head = nn.Linear(d_model, step_dim)
+        self.max_len = max_len
+
+    def _src(self, src: torch.Tensor) -> torch.Tensor:
+        pos = torch.arange(src.shape[1], device=src.device)
+        return self.embed(src) + self.pos(pos)[None]
+
+    def forward(self, src: torch.Tensor, pad_mask: torch.Tensor) -> torch.Tensor:
+        """``src`` ``[B, L, D]``, ``pad_mask`` ``[B, L]`` (True = padding) → ``[B, D]``."""
+        x = self._src(src)
+        tgt = self.query.expand(src.shape[0], 1, -1)
+        out = self.transformer(x, tgt, src_key_padding_mask=pad_mask, memory_key_padding_mask=pad_mask)
+        return self.head(out[:, 0])
+
+    @torch.no_grad()
+    def attention(self, src: torch.Tensor, pad_mask: torch.Tensor, source: str = "encoder") -> torch.Tensor:
+        """Attention each source step receives, ``[B, L]`` (0 on padding).
+
+        ``source="encoder"``: the last encoder layer's self-attention (averaged over heads) from the
+        query at the last real position. ``source="decoder"``: the last decoder layer's
+        cross-attention from the learned query token.
+        """
+        x = self._src(src)
+        enc = self.transformer.encoder
+        for layer in enc.layers[:-1]:
+            x = layer(x, src_key_padding_mask=pad_mask)
+        last = enc.layers[-1]
+        lengths = (~pad_mask).sum(-1)
+        if source == "encoder":
+            _, w = last.self_attn(x, x, x, key_padding_mask=pad_mask, need_weights=True,
+                                  average_attn_weights=True)
+            rows = (lengths - 1).clamp_min(0)
+            return w[torch.arange(w.shape[0]), rows].masked_fill(pad_mask, 0.0)
+        if source != "decoder":
+            raise ValueError(f"Unknown attention source {source!r}; valid: encoder, decoder")
+        memory = last(x, src_key_padding_mask=pad_mask)
+        if enc.norm is not None:
+            memory = enc.norm(memory)
+        dec = self.transformer.decoder
+        y = self.query.expand(src.shape[0], 1, -1)
+        for layer in dec.layers[:-1]:
+            y = layer(y, memory, memory_key_padding_mask=pad_mask)
+        lay = dec.layers[-1]
+        y = lay.norm1(y + lay.self_attn(y, y, y, need_weights=False)[0])
+        _, w = lay.multihead_attn(y, memory, memory, key_padding_mask=pad_mask, need_weights=True,
+                                  average_attn_weights=True)
+        return w[:, 0].masked_fill(pad_mask, 0.0)
+
+
+def _sources(steps: torch.Tensor, lengths: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Splits padded episodes into (source steps 1..T-1, padding mask, target step T)."""
+    L = steps.shape[1]
+    src_len = (lengths - 1).clamp_min(1)
+    pad = torch.arange(L)[None] >= src_len[:, None]
+    target = steps[torch.arange(steps.shape[0]), lengths - 1]
+    src = steps.masked_fill(pad[..., None] | (lengths[:, None, None] <= 1), 0.0)
+    # length-1 episodes: a single zero source step (there is nothing before the goal)
+    return src, pad, target
+
+
+def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths: torch.Tensor,
+                           epochs: int, batch_size: int, lr: float,
+                           generator: torch.Generator | None = None) -> list[float]:
+    """Trains on all episodes in shuffled padded mini-batches; returns the mean loss per epoch."""
+    src, pad, target = _sources(steps, lengths)
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    model.train()
+    n = src.shape[0]
+    losses = []
+    for _ in range(epochs):
+        perm = torch.randperm(n, generator=generator)
+        total = 0.0
+        for start in range(0, n, batch_size):
+            idx = perm[start:start + batch_size]
+            width = int((~pad[idx]).sum(-1).max())
+            pred = model(src[idx, :width], pad[idx, :width])
+            loss = nn.functional.mse_loss(pred, target[idx])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            total += float(loss) * idx.numel()
+        losses.append(total / n)
+    model.eval()
+    return losses
+
+
+def attention_scores(model: StepTransformer, steps: torch.Tensor, lengths: torch.Tensor,
+                     batch_size: int = 64, source: str = "encoder") -> torch.Tensor:
+    """``a_s`` of every source step, ``[E, L]`` (0 for padding and for each episode's last step)."""
+    src, pad, _ = _sources(steps, lengths)
+    out = torch.zeros(steps.shape[:2])
+    for start in range(0, src.shape[0], batch_size):
+        sl = slice(start, start + batch_size)
+        width = int((~pad[sl]).sum(-1).max())
+        out[sl, :width] = model.attention(src[sl, :width], pad[sl, :width], source)
+    return out

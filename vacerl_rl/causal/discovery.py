@@ -1,0 +1,212 @@
+"""CausalDiscovery: Phases 1-3 as one TensorDictModule stage (episodes in, graph out)."""
+
+from __future__ import annotations
+
+import logging
+import time
+import warnings
+from dataclasses import asdict, dataclass, field
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer
+from vacerl_rl.causal.graph import CausalGraph
+from vacerl_rl.causal.scm import SCMLearner, build_samples, edges_from_eta
+from vacerl_rl.causal.steps import SIM_MODES, greedy_group, match, step_vectors
+
+__all__ = ["CausalDiscoveryConfig", "CausalDiscovery"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class CausalDiscoveryConfig:
+    """Hyperparameters of one discovery round (paper Table A.1 defaults).
+
+    Attributes:
+        M: the most nodes, the root included.
+        phi_sim: cosine threshold of ``is_sim``.
+        phi_causal: edge threshold of Eq. 4.
+        mode: ``"exact" | "obs_cos" | "step_cos"`` (see :mod:`vacerl_rl.causal.steps`).
+        lr_tf: StepTransformer learning rate.
+        tf_epochs: passes of the StepTransformer over the buffer.
+        tf_batch: episodes per StepTransformer mini-batch.
+        attention_source: ``"encoder"`` (DESIGN default) or ``"decoder"`` cross-attention.
+        lr_delta: Adam learning rate of the functional model.
+        lr_eta: β of the structural update.
+        T: alternations; F_s / Q_s: functional / structural steps per alternation.
+        H: graphs per structural step.
+        sparsity: λ of the sparsity term.
+        scm_hidden: width of the functional MLP.
+        scm_batch: samples per SCM step.
+        attention_order: Phase 3 keeps edges cause → effect with ``a_s(cause) >= a_s(effect)``.
+        early_stop_tol: end the schedule when an alternation moves no σ(η) by more (0: never).
+        warm_start: keep the StepTransformer's weights between rounds (default: re-train, as the
+            paper does).
+    """
+
+    M: int = 8
+    phi_sim: float = 0.9
+    phi_causal: float = 0.7
+    mode: str = "exact"
+    lr_tf: float = 1e-3
+    tf_epochs: int = 20
+    tf_batch: int = 32
+    attention_source: str = "encoder"
+    lr_delta: float = 5e-3
+    lr_eta: float = 5e-3
+    T: int = 10
+    F_s: int = 600
+    Q_s: int = 600
+    H: int = 20
+    sparsity: float = 0.05
+    scm_hidden: int = 512
+    scm_batch: int = 256
+    attention_order: bool = True
+    early_stop_tol: float = 0.0
+    warm_start: bool = False
+    action_names: list = field(default_factory=list)
+
+
+class CausalDiscovery(TensorDictModuleBase):
+    """Crucial-step detection, SCM structure learning and the causal tree, on a batch of episodes.
+
+    Input: a TensorDict ``[E, L]`` of padded episodes with ``"observation"``, ``"action"`` and
+    ``"mask"`` (True on real steps; the last real step of each episode is its goal step). Output:
+    the same TensorDict with ``("causal", "score")`` (attention score per step) and
+    ``("causal", "node")`` (node index of each step in B*, -1 otherwise); ``.graph`` holds the
+    :class:`CausalGraph` and ``.last_info`` the timings of the round.
+
+    Args:
+        cfg: the hyperparameters.
+        n_actions: number of discrete actions (``None`` for continuous actions).
+        seed: base seed; round r uses ``seed + r``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> obs = torch.eye(4)[torch.tensor([[0, 1, 2, 3]] * 6)]
+        >>> eps = TensorDict({"observation": obs, "action": torch.zeros(6, 4, dtype=torch.long),
+        ...     "mask": torch.ones(6, 4, dtype=torch.bool)}, batch_size=[6, 4])
+        >>> cd = CausalDiscovery(CausalDiscoveryConfig(M=4, T=1, F_s=5, Q_s=5, tf_epochs=1), n_actions=2)
+        >>> cd(eps).graph.num_nodes
+        4
+    """
+
+    in_keys = ["observation", "action", "mask"]
+    out_keys = [("causal", "score"), ("causal", "node")]
+
+    def __init__(self, cfg: CausalDiscoveryConfig, n_actions: int | None, seed: int = 0) -> None:
+        super().__init__()
+        if cfg.mode not in SIM_MODES:
+            raise ValueError(f"Unknown similarity mode {cfg.mode!r}; valid: {', '.join(SIM_MODES)}")
+        if cfg.M < 2:
+            raise ValueError(f"M must be >= 2 (the root and at least one crucial step), got {cfg.M}")
+        self.cfg = cfg
+        self.n_actions = n_actions
+        self.seed = int(seed)
+        self.round = 0
+        self.graph: CausalGraph | None = None
+        self.last_info: dict = {}
+        self._tf: StepTransformer | None = None
+
+    # ------------------------------------------------------------------ helpers
+    def _step_vectors(self, episodes: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        for key in ("observation", "action", "mask"):
+            if key not in episodes.keys():
+                raise KeyError(f"episodes need the key {key!r}; got {sorted(map(str, episodes.keys()))}")
+        obs = episodes["observation"].float()
+        if episodes.batch_dims != 2:
+            raise ValueError(f"episodes must be a [E, L] TensorDict, got batch_size {list(episodes.batch_size)}")
+        mask = episodes["mask"].bool()
+        lead = obs.shape[:2]
+        if not torch.isfinite(obs.reshape(*lead, -1)[mask]).all():
+            bad = (~torch.isfinite(obs.reshape(*lead, -1))).any(-1) & mask
+            e, t = bad.nonzero()[0].tolist()
+            raise ValueError(f"NaN or inf in observations (episode {e}, step {t}); clean the buffer first")
+        steps = step_vectors(obs, episodes["action"], self.n_actions)
+        return steps, mask
+
+    def _nodes(self, steps, lengths, scores):
+        cfg = self.cfg
+        E, L, _ = steps.shape
+        pos = torch.arange(L)[None]
+        last = lengths - 1
+        cand_mask = pos < last[:, None]
+        goal_steps = steps[torch.arange(E), last]
+        uniq, inv = torch.unique(steps[cand_mask], dim=0, return_inverse=True)
+        D = torch.full((uniq.shape[0],), -1.0).scatter_reduce(0, inv, scores[cand_mask], "amax")
+        order = torch.argsort(D, descending=True, stable=True)
+        kept = greedy_group(uniq[order], cfg.M - 1, cfg.mode, cfg.phi_sim, self.n_actions,
+                            exclude=torch.unique(goal_steps, dim=0))
+        if kept.numel() < cfg.M - 1:
+            warnings.warn(f"Only {kept.numel()} distinct crucial steps (M={cfg.M}): the graph has "
+                          f"{kept.numel() + 1} nodes", stacklevel=3)
+        g_uniq, g_inv, g_cnt = torch.unique(goal_steps, dim=0, return_inverse=True, return_counts=True)
+        root = g_uniq[int(torch.argmax(g_cnt))]
+        node_steps = torch.cat([root[None], uniq[order][kept]], dim=0)
+        node_scores = torch.cat([torch.tensor([float("inf")]), D[order][kept]])
+        return node_steps, node_scores
+
+    # ------------------------------------------------------------------ the stage
+    def forward(self, episodes: TensorDictBase) -> TensorDictBase:
+        cfg = self.cfg
+        if episodes.numel() == 0 or episodes.batch_size[0] == 0:
+            raise ValueError("CausalDiscovery needs at least one successful episode; the buffer is empty")
+        steps, mask = self._step_vectors(episodes)
+        lengths = mask.sum(-1)
+        if (lengths == 0).any():
+            raise ValueError(f"episode {int((lengths == 0).nonzero()[0])} has no real step (mask all False)")
+        E, L, Dm = steps.shape
+        info = {"round": self.round, "episodes": E}
+        with torch.random.fork_rng():
+            torch.manual_seed(self.seed + self.round)
+            gen = torch.Generator().manual_seed(self.seed + self.round)
+            # Phase 1
+            t0 = time.perf_counter()
+            if self._tf is None or not cfg.warm_start or self._tf.embed.in_features != Dm or self._tf.max_len < L:
+                self._tf = StepTransformer(Dm, max_len=max(L, 1))
+            losses = train_step_transformer(self._tf, steps, lengths, cfg.tf_epochs, cfg.tf_batch, cfg.lr_tf, gen)
+            scores = attention_scores(self._tf, steps, lengths, source=cfg.attention_source)
+            node_steps, node_scores = self._nodes(steps, lengths, scores)
+            K = node_steps.shape[0]
+            node = torch.full((E, L), -1, dtype=torch.long)
+            node[mask] = match(steps[mask], node_steps, cfg.mode, cfg.phi_sim, self.n_actions)
+            node[torch.arange(E), lengths - 1] = 0
+            info["phase1_s"] = time.perf_counter() - t0
+            info["tf_loss"] = losses[-1] if losses else float("nan")
+            # Phase 2
+            t0 = time.perf_counter()
+            samples = build_samples(steps, node, K)
+            learner = SCMLearner(K, Dm, cfg.lr_delta, cfg.lr_eta, cfg.H, cfg.sparsity, cfg.scm_hidden,
+                                 cfg.scm_batch, generator=gen)
+            fit = learner.fit(samples, cfg.T, cfg.F_s, cfg.Q_s, cfg.early_stop_tol)
+            adjacency = edges_from_eta(learner.eta, cfg.phi_causal)
+            info["phase2_s"] = time.perf_counter() - t0
+            info.update(scm_samples=len(samples), scm_raw_samples=int(samples.count.sum()), **fit)
+            # Phase 3
+            t0 = time.perf_counter()
+            if self.n_actions is not None:
+                n_obs = Dm - self.n_actions
+                actions = node_steps[:, n_obs:].argmax(-1)
+            else:
+                n_obs = Dm - episodes["action"].shape[-1]
+                actions = node_steps[:, n_obs:]
+            self.graph = CausalGraph.from_nodes(
+                node_steps, node_steps[:, :n_obs], actions, node_scores, adjacency, cfg.mode, self.n_actions,
+                cfg.phi_sim, eta=learner.eta.clone(), obs_shape=list(episodes["observation"].shape[2:]),
+                action_names=cfg.action_names, attention_order=cfg.attention_order,
+            )
+            info["phase3_s"] = time.perf_counter() - t0
+        info.update(nodes=self.graph.num_nodes, edges=self.graph.num_edges, height=self.graph.height,
+                    tree_nodes=int((self.graph.depth >= 0).sum()))
+        self.last_info = info
+        log.info("causal discovery round %d: %s", self.round, info)
+        self.round += 1
+        episodes.set(("causal", "score"), scores)
+        episodes.set(("causal", "node"), node)
+        return episodes
+
+    def config_dict(self) -> dict:
+        return asdict(self.cfg)

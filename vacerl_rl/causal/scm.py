@@ -1,0 +1,234 @@
+"""Phase 2: structure learning of the SCM over the crucial steps (DESIGN section 4, after Ke et al.).
+
+Samples come from the buffer B*: a sample is a position t of an episode whose step maps to node
+``i = I(step_t)`` and that has an earlier mapped step. Its M slots hold, for each node j, the step
+vector of the latest earlier step of node j in that episode and a presence bit; slot j is multiplied
+by the sampled edge ``G[i, j]``.
+
+Slot encoding. A dense input of M slots × (D + 1) values makes the first layer cost ``M·D·512`` per
+sample. The first layer is linear, so it is factorised as ``W_in · Σ_j m_j v_j + Σ_j m_j E_j`` (a
+shared projection of the summed visible step vectors plus a learned embedding of each visible
+node), with ``m_j = G[i, j] · present_j``: the model still sees which nodes are visible and what
+they contained, at ``D·512 + M·512`` per sample. Identical samples (same target, same slot
+contents: the rule for exact-match nodes) are merged with a count that weights them.
+
+The functional model is one MLP shared by all nodes (3 layers, hidden 512), not told the target's
+node index. The structural update is the paper's with a normalised likelihood:
+``η_ij ← η_ij − β Σ_h (σ(η_ij) − G^(h)_ij) w^(h)``, ``w^(h) = softmax_h(−L^(h))`` with ``L`` the
+Gaussian negative log-likelihood (summed squared error over ``2·noise_var``), averaged over the samples whose
+target is i and in which j occurs before the target, plus the gradient of ``λ Σ σ(η)``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+__all__ = ["SCMSamples", "build_samples", "SlotMLP", "SCMLearner", "edges_from_eta"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class SCMSamples:
+    """Merged Phase-2 samples.
+
+    Attributes:
+        vectors: ``[U, D]`` table of distinct step vectors.
+        target_node: ``[S]`` node index of each sample's target.
+        target_id: ``[S]`` row of ``vectors`` holding the target step vector.
+        slot_id: ``[S, M]`` row of ``vectors`` in each slot, -1 when node j has not occurred yet.
+        count: ``[S]`` how many raw samples each merged sample stands for.
+    """
+
+    vectors: torch.Tensor
+    target_node: torch.Tensor
+    target_id: torch.Tensor
+    slot_id: torch.Tensor
+    count: torch.Tensor
+
+    @property
+    def present(self) -> torch.Tensor:
+        return self.slot_id >= 0
+
+    def __len__(self) -> int:
+        return int(self.target_node.shape[0])
+
+
+def build_samples(steps: torch.Tensor, node_idx: torch.Tensor, num_nodes: int) -> SCMSamples:
+    """Builds merged samples from padded episodes.
+
+    Args:
+        steps: ``[E, L, D]`` step vectors.
+        node_idx: ``[E, L]`` node of each step (-1: not a node, or padding).
+        num_nodes: M.
+    """
+    E, L, D = steps.shape
+    mapped = node_idx >= 0
+    flat = steps[mapped]
+    vectors, inv = torch.unique(flat, dim=0, return_inverse=True)
+    vid = torch.full((E, L), -1, dtype=torch.long)
+    vid[mapped] = inv
+    onehot = torch.zeros(E, L, num_nodes, dtype=torch.long)
+    onehot[mapped] = nn.functional.one_hot(node_idx[mapped], num_nodes)
+    pos1 = (torch.arange(L) + 1)[None, :, None] * onehot  # position + 1 where node j occurs
+    last_incl = torch.cummax(pos1, dim=1).values  # latest occurrence up to and including t
+    last_before = torch.zeros_like(last_incl)
+    last_before[:, 1:] = last_incl[:, :-1]
+    has_prev = (last_before > 0).any(-1)
+    is_sample = mapped & has_prev
+    e_idx, t_idx = is_sample.nonzero(as_tuple=True)
+    lb = last_before[e_idx, t_idx]  # [S, M]
+    slot_id = torch.where(lb > 0, vid[e_idx[:, None], (lb - 1).clamp_min(0)], torch.full_like(lb, -1))
+    target_node = node_idx[e_idx, t_idx]
+    target_id = vid[e_idx, t_idx]
+    key = torch.cat([target_node[:, None], target_id[:, None], slot_id], dim=1)
+    if key.shape[0] == 0:
+        uniq, counts = key, torch.zeros(0, dtype=torch.long)
+    else:
+        uniq, counts = torch.unique(key, dim=0, return_counts=True)
+    return SCMSamples(vectors=vectors, target_node=uniq[:, 0], target_id=uniq[:, 1],
+                      slot_id=uniq[:, 2:], count=counts.float())
+
+
+class SlotMLP(nn.Module):
+    """The shared functional model f_δ: masked slots → predicted step vector (3 layers).
+
+    Examples:
+        >>> f = SlotMLP(step_dim=20, num_nodes=8)
+        >>> m = torch.ones(5, 8); slots = torch.zeros(5, 8, 20)
+        >>> f(m, slots).shape
+        torch.Size([5, 20])
+    """
+
+    def __init__(self, step_dim: int, num_nodes: int, hidden: int = 512) -> None:
+        super().__init__()
+        self.w_in = nn.Linear(step_dim, hidden)
+        self.node_embed = nn.Parameter(torch.randn(num_nodes, hidden) * (1.0 / num_nodes ** 0.5))
+        self.body = nn.Sequential(nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, step_dim))
+
+    def forward(self, mask: torch.Tensor, slots: torch.Tensor) -> torch.Tensor:
+        """``mask`` ``[..., M]`` (edge × presence), ``slots`` ``[..., M, D]`` → ``[..., D]``."""
+        agg = torch.einsum("...m,...md->...d", mask, slots)
+        return self.body(self.w_in(agg) + mask @ self.node_embed)
+
+
+def edges_from_eta(eta: torch.Tensor, phi_causal: float) -> torch.Tensor:
+    """Eq. 4: ``e_ij = 1 iff η_ij > η_ji and σ(η_ij) > φ_causal`` (diagonal excluded)."""
+    e = (eta > eta.T) & (torch.sigmoid(eta) > phi_causal)
+    e.fill_diagonal_(False)
+    return e
+
+
+class SCMLearner:
+    """Alternates functional (δ) and structural (η) phases over merged samples.
+
+    Args:
+        num_nodes: M.
+        step_dim: D.
+        lr_delta: Adam learning rate of δ.
+        lr_eta: β, the structural update rate.
+        H: graphs sampled per structural step.
+        sparsity: λ of the sparsity term.
+        hidden: width of f_δ.
+        batch_size: samples per step (all when there are fewer).
+        generator: torch RNG for graphs and mini-batches.
+        noise_var: variance of the Gaussian likelihood behind ``w^(h)``; smaller is sharper.
+    """
+
+    def __init__(self, num_nodes: int, step_dim: int, lr_delta: float = 5e-3, lr_eta: float = 5e-3,
+                 H: int = 20, sparsity: float = 0.05, hidden: int = 512, batch_size: int = 256,
+                 generator: torch.Generator | None = None, noise_var: float = 0.05) -> None:
+        self.M, self.D = num_nodes, step_dim
+        self.g = generator or torch.Generator().manual_seed(0)
+        self.f = SlotMLP(step_dim, num_nodes, hidden)
+        self.opt = torch.optim.Adam(self.f.parameters(), lr=lr_delta)
+        self.eta = torch.randn(num_nodes, num_nodes, generator=self.g) * 0.01
+        self.eta.fill_diagonal_(-10.0)
+        self.beta, self.H, self.sparsity, self.batch_size = lr_eta, H, sparsity, batch_size
+        self.offdiag = ~torch.eye(num_nodes, dtype=torch.bool)
+        self.noise_var = noise_var
+
+    def _batch(self, s: SCMSamples) -> torch.Tensor:
+        n = len(s)
+        if n <= self.batch_size:
+            return torch.arange(n)
+        probs = s.count / s.count.sum()
+        return torch.multinomial(probs, self.batch_size, replacement=True, generator=self.g)
+
+    def _slots(self, s: SCMSamples, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        sid = s.slot_id[idx]
+        slots = s.vectors[sid.clamp_min(0)] * (sid >= 0)[..., None]
+        return slots, s.vectors[s.target_id[idx]]
+
+    def _sample_graphs(self, k: int) -> torch.Tensor:
+        p = torch.sigmoid(self.eta) * self.offdiag
+        return torch.bernoulli(p.expand(k, self.M, self.M), generator=self.g)
+
+    def functional_step(self, s: SCMSamples) -> float:
+        idx = self._batch(s)
+        full = len(s) <= self.batch_size
+        slots, target = self._slots(s, idx)
+        G = self._sample_graphs(1)[0]
+        mask = G[s.target_node[idx]] * s.present[idx]
+        pred = self.f(mask, slots)
+        err = ((pred - target) ** 2).mean(-1)
+        w = s.count[idx] if full else torch.ones_like(err)
+        loss = (err * w).sum() / w.sum()
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.opt.step()
+        return float(loss)
+
+    @torch.no_grad()
+    def structural_step(self, s: SCMSamples) -> None:
+        idx = self._batch(s)
+        full = len(s) <= self.batch_size
+        slots, target = self._slots(s, idx)
+        G = self._sample_graphs(self.H)  # [H, M, M]
+        tn = s.target_node[idx]
+        rows = G[:, tn].transpose(0, 1)  # [B, H, M]
+        present = s.present[idx].float()
+        mask = rows * present[:, None]
+        pred = self.f(mask, slots[:, None].expand(-1, self.H, -1, -1))
+        nll = ((pred - target[:, None]) ** 2).sum(-1) / (2 * self.noise_var)  # [B, H]
+        w = torch.softmax(-nll, dim=1)
+        sig_rows = torch.sigmoid(self.eta)[tn]  # [B, M]
+        grad = ((sig_rows[:, None] - rows) * w[..., None]).sum(1)  # [B, M]
+        cw = (s.count[idx] if full else torch.ones(idx.shape[0]))[:, None] * present
+        num = torch.zeros(self.M, self.M).index_add_(0, tn, grad * cw)
+        den = torch.zeros(self.M, self.M).index_add_(0, tn, cw)
+        g = torch.where(den > 0, num / den.clamp_min(1e-12), torch.zeros_like(num))
+        sig = torch.sigmoid(self.eta)
+        g = g + self.sparsity * sig * (1 - sig)
+        self.eta -= self.beta * g * self.offdiag
+
+    def fit(self, s: SCMSamples, T: int, F_s: int, Q_s: int, early_stop_tol: float = 0.0) -> dict:
+        """Runs T alternations of F_s functional and Q_s structural steps.
+
+        Stops early when ``early_stop_tol > 0`` and an alternation moved no σ(η) by more than it.
+
+        Returns:
+            ``{"alternations": ..., "functional_loss": ..., "stopped_early": ...}``.
+        """
+        info = {"alternations": 0, "functional_loss": float("nan"), "stopped_early": False}
+        if len(s) == 0:
+            log.warning("SCM: no samples (no episode has two crucial steps); the graph has no edges")
+            return info
+        for t in range(T):
+            before = torch.sigmoid(self.eta)
+            for _ in range(F_s):
+                info["functional_loss"] = self.functional_step(s)
+            for _ in range(Q_s):
+                self.structural_step(s)
+            info["alternations"] = t + 1
+            moved = float((torch.sigmoid(self.eta) - before).abs().max())
+            if early_stop_tol > 0 and moved < early_stop_tol:
+                info["stopped_early"] = True
+                log.info("SCM: alternation %d moved sigma(eta) by at most %.2e < %.2e; stopping early",
+                         t + 1, moved, early_stop_tol)
+                break
+        return info

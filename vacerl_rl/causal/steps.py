@@ -1,0 +1,110 @@
+"""Step vectors, the ``is_sim`` grouping and the abstraction map I (DESIGN section 4).
+
+A *step* is ``(o, a)``; its step vector is ``concat(flatten(o), a)`` with ``a`` one-hot for
+discrete actions. Three similarity modes:
+
+* ``"exact"`` (FrozenLake): equal step vectors;
+* ``"obs_cos"`` (other discrete tasks): same action and ``cos(o, o') > phi_sim``;
+* ``"step_cos"`` (continuous actions): ``cos((o, a), (o', a')) > phi_sim``.
+"""
+
+from __future__ import annotations
+
+import torch
+
+__all__ = ["step_vectors", "similarity_matrix", "match", "greedy_group", "SIM_MODES"]
+
+SIM_MODES = ("exact", "obs_cos", "step_cos")
+
+
+def step_vectors(obs: torch.Tensor, action: torch.Tensor, n_actions: int | None) -> torch.Tensor:
+    """``concat(flatten(o), a)``: ``obs`` is ``[*B, *obs_shape]``, ``action`` ``[*B]`` (discrete,
+    one-hot encoded with ``n_actions``) or ``[*B, A]`` (continuous, ``n_actions=None``)."""
+    lead = action.shape if n_actions is not None else action.shape[:-1]
+    o = obs.reshape(*lead, -1).float()
+    if n_actions is not None:
+        a = torch.nn.functional.one_hot(action.long().clamp_min(0), n_actions).to(o.dtype)
+    else:
+        a = action.float()
+    return torch.cat([o, a], dim=-1)
+
+
+def _cos(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    xn = x / x.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+    yn = y / y.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+    return xn @ yn.T
+
+
+def similarity_matrix(steps: torch.Tensor, nodes: torch.Tensor, mode: str, phi_sim: float,
+                      n_actions: int | None) -> torch.Tensor:
+    """Boolean ``[N, K]``: ``is_sim(steps[n], nodes[k])``."""
+    if mode == "exact":
+        d2 = (steps * steps).sum(-1, keepdim=True) + (nodes * nodes).sum(-1) - 2 * steps @ nodes.T
+        return d2 <= 1e-6 * max(1.0, float(steps.shape[-1]))
+    if mode == "obs_cos":
+        if n_actions is None:
+            raise ValueError("mode 'obs_cos' needs n_actions (a discrete action space)")
+        so, sa = steps[..., :-n_actions], steps[..., -n_actions:].argmax(-1)
+        no, na = nodes[..., :-n_actions], nodes[..., -n_actions:].argmax(-1)
+        return (_cos(so, no) > phi_sim) & (sa[:, None] == na[None, :])
+    if mode == "step_cos":
+        return _cos(steps, nodes) > phi_sim
+    raise ValueError(f"Unknown similarity mode {mode!r}; valid: {', '.join(SIM_MODES)}")
+
+
+def match(steps: torch.Tensor, nodes: torch.Tensor, mode: str, phi_sim: float, n_actions: int | None,
+          chunk: int = 65536) -> torch.Tensor:
+    """The map I in one batched call: node index of each step, or -1.
+
+    Nodes are ordered by descending attention score, so a step similar to several nodes maps to
+    the first one (the highest score).
+
+    Args:
+        steps: ``[N, D]`` step vectors.
+        nodes: ``[K, D]`` node step vectors.
+        mode: one of :data:`SIM_MODES`.
+        phi_sim: cosine threshold.
+        n_actions: number of discrete actions (``None`` for continuous).
+
+    Returns:
+        ``[N]`` int64.
+    """
+    if nodes.shape[0] == 0:
+        return torch.full(steps.shape[:1], -1, dtype=torch.long)
+    out = []
+    for start in range(0, steps.shape[0], chunk):
+        sim = similarity_matrix(steps[start:start + chunk], nodes, mode, phi_sim, n_actions)
+        first = sim.float().argmax(-1)
+        out.append(torch.where(sim.any(-1), first, torch.full_like(first, -1)))
+    return torch.cat(out) if out else torch.zeros(0, dtype=torch.long)
+
+
+def greedy_group(candidates: torch.Tensor, max_nodes: int, mode: str, phi_sim: float,
+                 n_actions: int | None, exclude: torch.Tensor | None = None) -> torch.Tensor:
+    """Walks candidates (sorted by descending score) and keeps each one not similar to a kept one.
+
+    Each kept candidate marks every candidate similar to it as covered in one vectorised call, so
+    the loop runs once per kept node, never per candidate.
+
+    Args:
+        candidates: ``[U, D]`` sorted by descending score.
+        max_nodes: the most candidates to keep.
+        mode, phi_sim, n_actions: the similarity (see :func:`similarity_matrix`).
+        exclude: ``[E, D]`` steps whose similar candidates may not be kept (the goal steps).
+
+    Returns:
+        Indices into ``candidates`` of the kept ones, in score order.
+    """
+    covered = torch.zeros(candidates.shape[0], dtype=torch.bool)
+    if exclude is not None and exclude.shape[0] > 0:
+        covered |= similarity_matrix(candidates, exclude, mode, phi_sim, n_actions).any(-1)
+    kept: list[int] = []
+    while len(kept) < max_nodes:
+        free = (~covered).nonzero()
+        if free.numel() == 0:
+            break
+        k = int(free[0])
+        kept.append(k)
+        covered |= similarity_matrix(candidates, candidates[k:k + 1], mode, phi_sim, n_actions)[:, 0]
+        covered[k] = True
+    return torch.tensor(kept, dtype=torch.long)
