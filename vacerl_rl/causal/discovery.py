@@ -33,7 +33,8 @@ class CausalDiscoveryConfig:
         lr_tf: StepTransformer learning rate.
         tf_epochs: passes of the StepTransformer over the buffer.
         tf_batch: episodes per StepTransformer mini-batch.
-        attention_source: ``"encoder"`` (DESIGN default) or ``"decoder"`` cross-attention.
+        attention_source: ``"decoder"`` (cross-attention from the query; default, see README) or
+            ``"encoder"`` (last encoder layer, from the last real position).
         lr_delta: Adam learning rate of the functional model.
         lr_eta: β of the structural update.
         T: alternations; F_s / Q_s: functional / structural steps per alternation.
@@ -54,7 +55,7 @@ class CausalDiscoveryConfig:
     lr_tf: float = 1e-3
     tf_epochs: int = 20
     tf_batch: int = 32
-    attention_source: str = "encoder"
+    attention_source: str = "decoder"
     lr_delta: float = 5e-3
     lr_eta: float = 5e-3
     T: int = 10
