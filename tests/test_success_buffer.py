@@ -1,0 +1,56 @@
+import pytest
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs import SerialEnv
+
+from vacerl_rl.data import SuccessBuffer
+from vacerl_rl.envs import make_env
+
+
+def _collect(buf, env, fpb, total):
+    col = Collector(env, None, frames_per_batch=fpb, total_frames=total)
+    col.set_seed(0)
+    successes = 0
+    for batch in col:
+        successes += int(batch["next", "success"].sum())
+        buf.extend_from_batch(batch)
+    col.shutdown()
+    return successes
+
+
+@pytest.mark.parametrize("serial", [False, True])
+def test_keeps_exactly_the_successful_episodes_across_batches(serial):
+    env = make_env("FL-4x4", seed=0) if not serial else SerialEnv(2, lambda: make_env("FL-4x4", seed=None))
+    if serial:
+        env.set_seed(0)
+    buf = SuccessBuffer(capacity=1000, max_len=100)
+    successes = _collect(buf, env, 64, 6000)  # 64-frame batches: many episodes span two batches
+    assert successes > 0 and len(buf) == successes
+    eps = buf.episodes()
+    for k in range(min(len(buf), 10)):  # replaying a stored episode reaches the goal on its last step
+        n = int(eps["length"][k, 0])
+        replay = make_env("FL-4x4", seed=0)
+        td = replay.reset()
+        assert torch.equal(td["observation"], eps["observation"][k, 0])
+        for t in range(n):
+            td["action"] = eps["action"][k, t]
+            td = replay.step(td)
+            assert bool(td["next", "success"]) == (t == n - 1)
+            td = td["next"]
+
+
+def test_evicts_oldest_past_capacity():
+    buf = SuccessBuffer(capacity=3, max_len=100)
+    successes = _collect(buf, make_env("FL-4x4", seed=0), 200, 4000)
+    assert successes > 3 and len(buf) == 3
+
+
+def test_on_disk_storage(tmp_path):
+    buf = SuccessBuffer(capacity=50, max_len=100, scratch_dir=str(tmp_path / "buf"))
+    _collect(buf, make_env("FL-4x4", seed=0), 200, 3000)
+    assert len(buf) > 0 and any((tmp_path / "buf").iterdir())
+
+
+def test_empty_buffer_error():
+    with pytest.raises(ValueError, match="no successful episode"):
+        SuccessBuffer(capacity=3, max_len=10).episodes()

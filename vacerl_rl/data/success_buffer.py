@@ -1,0 +1,102 @@
+"""SuccessBuffer: a replay buffer whose items are whole successful episodes (padded with a mask)."""
+
+from __future__ import annotations
+
+import logging
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
+
+__all__ = ["SuccessBuffer"]
+
+log = logging.getLogger(__name__)
+
+
+class SuccessBuffer(TensorDictReplayBuffer):
+    """Keeps the successful episodes seen in collector batches, each padded to ``max_len``.
+
+    One item is one episode: ``"observation"`` ``[max_len, *obs]``, ``"action"`` ``[max_len, ...]``,
+    ``"mask"`` ``[max_len]`` (True on real steps) and ``"length"``. Episodes that span two
+    batches are stitched per trajectory id; an episode is kept only if its last step has
+    ``("next", "success")``. The storage is a ring: past ``capacity`` the oldest episode goes.
+
+    Args:
+        capacity: most episodes kept.
+        max_len: padding length (the task's max steps).
+        keys: per-step keys stored (default observation and action).
+        scratch_dir: keep the storage on disk (``LazyMemmapStorage``) so a run resumes with it.
+
+    Examples:
+        >>> from vacerl_rl.envs import make_env
+        >>> from torchrl.collectors import Collector
+        >>> buf = SuccessBuffer(capacity=100, max_len=100)
+        >>> col = Collector(make_env("FL-4x4", seed=0), None, frames_per_batch=500, total_frames=1000)
+        >>> for batch in col:
+        ...     _ = buf.extend_from_batch(batch)
+        >>> col.shutdown()
+    """
+
+    def __init__(self, capacity: int, max_len: int, keys: tuple[str, ...] = ("observation", "action"),
+                 scratch_dir: str | None = None) -> None:
+        storage = LazyMemmapStorage(capacity, scratch_dir=scratch_dir) if scratch_dir else LazyTensorStorage(capacity)
+        super().__init__(storage=storage, batch_size=None)
+        self.max_len = int(max_len)
+        self.step_keys = tuple(keys)
+        self._partial: dict[int, TensorDictBase] = {}
+        self.episodes_seen = 0
+
+    def _pad(self, ep: TensorDictBase) -> TensorDictBase:
+        n = ep.shape[0]
+        if n > self.max_len:
+            raise ValueError(f"episode of {n} steps is longer than max_len={self.max_len}")
+        out = {}
+        for k in self.step_keys:
+            v = ep.get(k)
+            pad = torch.zeros((self.max_len - n, *v.shape[1:]), dtype=v.dtype)
+            out[k] = torch.cat([v, pad])
+        mask = torch.zeros(self.max_len, dtype=torch.bool)
+        mask[:n] = True
+        return TensorDict({**out, "mask": mask, "length": torch.tensor(n)}, batch_size=[])
+
+    def extend_from_batch(self, batch: TensorDictBase) -> int:
+        """Adds the successful episodes that end in ``batch``; returns how many were added.
+
+        Accepts flat ``[N]`` or ``[B, T]`` batches with ``("collector", "traj_ids")``, and padded
+        ``[K, T]`` batches (``trajs_per_batch``) with ``("collector", "mask")``.
+        """
+        if ("collector", "mask") in batch.keys(True):
+            batch = batch[batch.get(("collector", "mask"))]
+        if batch.batch_dims > 1:
+            batch = batch.reshape(-1)
+        if ("collector", "traj_ids") not in batch.keys(True):
+            raise KeyError("the batch needs ('collector', 'traj_ids') (a torchrl collector batch)")
+        traj = batch.get(("collector", "traj_ids"))
+        done = batch.get(("next", "done")).reshape(-1)
+        success = batch.get(("next", "success")).reshape(-1)
+        kept = []
+        for tid in torch.unique(traj).tolist():
+            seg = batch[traj == tid].select(*self.step_keys)
+            if tid in self._partial:
+                seg = torch.cat([self._partial.pop(tid), seg])
+            idx = (traj == tid).nonzero().squeeze(-1)
+            if bool(done[idx[-1]]):
+                self.episodes_seen += 1
+                if bool(success[idx[-1]]):
+                    kept.append(self._pad(seg))
+            else:
+                self._partial[tid] = seg
+        if kept:
+            self.extend(torch.stack(kept))
+        return len(kept)
+
+    def episodes(self) -> TensorDictBase:
+        """All stored episodes as one ``[E, max_len]`` TensorDict (``"length"`` is ``[E, max_len]``
+        too, repeated), the input of :class:`~vacerl_rl.causal.CausalDiscovery`."""
+        if len(self) == 0:
+            raise ValueError("the SuccessBuffer holds no successful episode yet; keep collecting")
+        items = self.storage.get(torch.arange(len(self)))
+        E = items.shape[0]
+        fields = {k: items.get(k) for k in (*self.step_keys, "mask")}
+        fields["length"] = items.get("length")[:, None].expand(E, self.max_len)
+        return TensorDict(fields, batch_size=[E, self.max_len])
