@@ -57,20 +57,20 @@ class AlgoConfig:
 
 @dataclass
 class ExplorationConfig:
-    """The exploration bonus: none | count | rnd | attention | cai | vacerl."""
+    """The exploration bonus. Only ``none`` runs today (the others are issue 4)."""
 
     name: str = "none"
     alpha: float = 0.001
-    hash_bits: int = 256
-    rnd_coef: float = 1.0
-    rnd_lr: float = 1e-4
-    cai_samples: int = 16
-    causal_tree: bool = False  # whether the method runs the causal outer loop
 
 
 @dataclass
 class CausalConfig:
-    """Causal discovery (paper Table A.1 defaults; M / H_s / T_s per task)."""
+    """Causal discovery (paper Table A.1 defaults; M / H_s / T_s per task).
+
+    These keys are the CLI contract of DESIGN section 7; the training loop does not read them
+    until the causal outer loop lands (issue 4). :class:`~vacerl_rl.causal.CausalDiscoveryConfig`
+    is the stage's own config.
+    """
 
     M: int = 8
     head_frames: int = 2000
