@@ -10,38 +10,12 @@ import logging
 from pathlib import Path
 
 import torch
-from tensordict import TensorDict
 
 from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig
-from vacerl_rl.envs import MINIGRID_ACTIONS, make_env
-from vacerl_rl.envs.scripted import solve_blocked_rooms
+from vacerl_rl.envs import MINIGRID_ACTIONS
+from vacerl_rl.envs.scripted import scripted_episodes
 
 log = logging.getLogger("mg2_scripted_graph")
-
-
-def scripted_episodes(n: int) -> TensorDict:
-    obs_eps, act_eps = [], []
-    for seed in range(n):
-        env = make_env("MG-2", seed=seed)
-        td = env.reset()
-        plan = solve_blocked_rooms(env.base_env._env.unwrapped)
-        obs, acts = [], []
-        for a in plan:
-            obs.append(td["observation"])
-            acts.append(a)
-            td["action"] = torch.tensor(a)
-            td = env.step(td)["next"]
-        assert bool(td["success"]), "scripted plan did not succeed"
-        obs_eps.append(torch.stack(obs))
-        act_eps.append(torch.tensor(acts))
-    L = max(len(a) for a in act_eps)
-    o = torch.zeros(n, L, 7, 7, 3)
-    a = torch.zeros(n, L, dtype=torch.long)
-    m = torch.zeros(n, L, dtype=torch.bool)
-    for e in range(n):
-        k = len(act_eps[e])
-        o[e, :k], a[e, :k], m[e, :k] = obs_eps[e], act_eps[e], True
-    return TensorDict({"observation": o, "action": a, "mask": m}, batch_size=[n, L])
 
 
 def main() -> None:
@@ -55,7 +29,7 @@ def main() -> None:
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
-    eps = scripted_episodes(args.episodes)
+    eps = scripted_episodes("MG-2", list(range(args.episodes)))
     cfg = CausalDiscoveryConfig(M=args.M, mode="obs_cos", phi_sim=0.9, T=args.T, F_s=args.F_s, Q_s=args.Q_s,
                                 attention_source="decoder", action_names=list(MINIGRID_ACTIONS))
     cd = CausalDiscovery(cfg, n_actions=6, seed=0)

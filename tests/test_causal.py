@@ -166,31 +166,11 @@ def test_one_episode_and_length_one_episodes():
 
 
 def test_real_mg2_episodes_through_the_stage():
-    from vacerl_rl.envs import MINIGRID_ACTIONS, make_env
-    from vacerl_rl.envs.scripted import solve_blocked_rooms
+    from vacerl_rl.envs import MINIGRID_ACTIONS
+    from vacerl_rl.envs.scripted import scripted_episodes
 
-    obs_eps, act_eps = [], []
-    for seed in range(4):
-        env = make_env("MG-2", seed=seed)
-        td = env.reset()
-        plan = solve_blocked_rooms(env.base_env._env.unwrapped)
-        obs, acts = [], []
-        for a in plan:
-            obs.append(td["observation"])
-            acts.append(a)
-            td["action"] = torch.tensor(a)
-            td = env.step(td)
-            td = td["next"]
-        obs_eps.append(torch.stack(obs))
-        act_eps.append(torch.tensor(acts))
-    L = max(len(a) for a in act_eps)
-    o = torch.zeros(4, L, 7, 7, 3)
-    a = torch.zeros(4, L, dtype=torch.long)
-    m = torch.zeros(4, L, dtype=torch.bool)
-    for e in range(4):
-        n = len(act_eps[e])
-        o[e, :n], a[e, :n], m[e, :n] = obs_eps[e], act_eps[e], True
-    eps = TensorDict({"observation": o, "action": a, "mask": m}, batch_size=[4, L])
+    eps = scripted_episodes("MG-2", [0, 1, 2, 3])
+    m = eps["mask"]
     cd = CausalDiscovery(CausalDiscoveryConfig(M=12, mode="obs_cos", phi_sim=0.9, T=1, F_s=20, Q_s=20, tf_epochs=2,
                                                action_names=list(MINIGRID_ACTIONS)), n_actions=6)
     cd(eps)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 from collections import deque
 
-__all__ = ["FROZENLAKE_4X4_SOLUTION", "solve_blocked_rooms"]
+__all__ = ["FROZENLAKE_4X4_SOLUTION", "solve_blocked_rooms", "scripted_episodes"]
 
 #: LEFT=0, DOWN=1, RIGHT=2, UP=3 on the 4x4 map SFFF/FHFH/FFFH/HFFG
 FROZENLAKE_4X4_SOLUTION = (1, 1, 2, 2, 1, 2)
@@ -117,3 +117,36 @@ def solve_blocked_rooms(env) -> list[int]:
     if sim.carrying is not sim.obj:
         raise RuntimeError("target not picked up")
     return out
+
+
+def scripted_episodes(task: str, seeds: list[int]):
+    """Successful episodes of the scripted solver as a padded ``[E, L]`` TensorDict.
+
+    Keys: ``"observation"``, ``"action"``, ``"mask"`` (the input of
+    :class:`~vacerl_rl.causal.CausalDiscovery`). One episode per seed of ``make_env(task, seed=s)``.
+    """
+    import torch
+    from tensordict import TensorDict
+
+    from vacerl_rl.envs.registry import make_env
+
+    rollouts = []
+    for seed in seeds:
+        env = make_env(task, seed=seed)
+        td = env.reset()
+        plan = solve_blocked_rooms(env.base_env._env.unwrapped)
+        steps = []
+        for a in plan:
+            td["action"] = torch.tensor(a)
+            td = env.step(td)
+            steps.append(td.select("observation", "action"))
+            td = td["next"]
+        if not bool(td["success"]):
+            raise RuntimeError(f"the scripted plan did not solve {task} seed {seed}")
+        rollouts.append(torch.stack(steps))
+    L = max(r.shape[0] for r in rollouts)
+    out = torch.stack([r.apply(lambda x: torch.cat([x, x.new_zeros(L - x.shape[0], *x.shape[1:])]),
+                               batch_size=[L]) for r in rollouts])
+    mask = torch.arange(L)[None] < torch.tensor([r.shape[0] for r in rollouts])[:, None]
+    return TensorDict({"observation": out["observation"], "action": out["action"], "mask": mask},
+                      batch_size=[len(seeds), L])

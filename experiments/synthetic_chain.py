@@ -1,0 +1,44 @@
+"""Which steps Phase 1 ranks top-M, and which edges Phase 2 learns, on the synthetic chain
+A -> B -> C -> goal (50 episodes, 30 irrelevant step kinds, M 8, F_s 600, Q_s 600).
+
+    python experiments/synthetic_chain.py --source encoder --T 2 --seeds 0 1 2
+    python experiments/synthetic_chain.py --source decoder --T 10 --seeds 0 1 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+import torch
+
+from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
+
+log = logging.getLogger("synthetic_chain")
+A, B, C, G = (1, 0), (5, 1), (9, 2), (15, 3)
+NAMES = {A: "A", B: "B", C: "C", G: "G"}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--source", choices=["encoder", "decoder"], default="decoder")
+    p.add_argument("--T", type=int, default=10)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    args = p.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    torch.set_num_threads(1)
+    for seed in args.seeds:
+        eps = synthetic_episodes([[A], [B], [C]], G, 50, seed=seed)
+        cfg = CausalDiscoveryConfig(M=8, T=args.T, F_s=600, Q_s=600, attention_source=args.source)
+        cd = CausalDiscovery(cfg, n_actions=4, seed=seed)
+        cd(eps)
+        g = cd.graph
+        lab = [NAMES.get((o, a), f"{o},{a}") for o, a in zip(g.obs.argmax(-1).tolist(), g.actions.tolist())]
+        causal_in_top = sum(x in lab for x in "ABC")
+        edges = [(lab[j], lab[i]) for i, j in g.adjacency.nonzero().tolist()]
+        log.info("seed %d: nodes %s (causal in top-M: %d/3) depth %s edges %s", seed, lab, causal_in_top,
+                 g.depth.tolist(), edges)
+
+
+if __name__ == "__main__":
+    main()
