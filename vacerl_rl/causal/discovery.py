@@ -152,15 +152,35 @@ class CausalDiscovery(TensorDictModuleBase):
 
     # ------------------------------------------------------------------ the stage
     def forward(self, episodes: TensorDictBase) -> TensorDictBase:
-        cfg = self.cfg
         if episodes.numel() == 0 or episodes.batch_size[0] == 0:
             raise ValueError("CausalDiscovery needs at least one successful episode; the buffer is empty")
         steps, mask = self._step_vectors(episodes)
         lengths = mask.sum(-1)
         if (lengths == 0).any():
             raise ValueError(f"episode {int((lengths == 0).nonzero()[0])} has no real step (mask all False)")
+        info = {"round": self.round, "episodes": int(steps.shape[0])}
+        # Adam's second moments and the MLP's weights drift into denormal floats over thousands of
+        # small steps, which made a functional step 2.7x slower on x86; flushing them is exact
+        # enough (they are below 1e-38) and keeps every step at full speed.
+        flushed = torch.set_flush_denormal(True)
+        try:
+            self._discover(episodes, steps, mask, lengths, info)
+        finally:
+            if flushed:
+                torch.set_flush_denormal(False)
+        scores, node = info.pop("_scores"), info.pop("_node")
+        info.update(nodes=self.graph.num_nodes, edges=self.graph.num_edges, height=self.graph.height,
+                    tree_nodes=int((self.graph.depth >= 0).sum()))
+        self.last_info = info
+        log.info("causal discovery round %d: %s", self.round, info)
+        self.round += 1
+        episodes.set(("causal", "score"), scores)
+        episodes.set(("causal", "node"), node)
+        return episodes
+
+    def _discover(self, episodes, steps, mask, lengths, info) -> None:
+        cfg = self.cfg
         E, L, Dm = steps.shape
-        info = {"round": self.round, "episodes": E}
         with torch.random.fork_rng():
             torch.manual_seed(self.seed + self.round)
             gen = torch.Generator().manual_seed(self.seed + self.round)
@@ -200,14 +220,7 @@ class CausalDiscovery(TensorDictModuleBase):
                 action_names=cfg.action_names, attention_order=cfg.attention_order,
             )
             info["phase3_s"] = time.perf_counter() - t0
-        info.update(nodes=self.graph.num_nodes, edges=self.graph.num_edges, height=self.graph.height,
-                    tree_nodes=int((self.graph.depth >= 0).sum()))
-        self.last_info = info
-        log.info("causal discovery round %d: %s", self.round, info)
-        self.round += 1
-        episodes.set(("causal", "score"), scores)
-        episodes.set(("causal", "node"), node)
-        return episodes
+        info["_scores"], info["_node"] = scores, node
 
     def config_dict(self) -> dict:
         return asdict(self.cfg)

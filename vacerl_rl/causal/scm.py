@@ -123,6 +123,28 @@ def edges_from_eta(eta: torch.Tensor, phi_causal: float) -> torch.Tensor:
     return e
 
 
+def _distinct_rows(group: torch.Tensor, bits: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Ids of distinct ``(group, bits-row)`` pairs, with 1-D ``unique`` calls only.
+
+    (``torch.unique(dim=0)`` sorts rows and costs ~50x more on small inputs.) The 0/1 rows are
+    packed into 62-bit words and the words folded in one at a time, so the ids are exact.
+
+    Returns:
+        ``(inverse, first)``: row r is pair ``inverse[r]``; ``first[u]`` is a row of pair u.
+    """
+    n, m = bits.shape
+    words = (m + 61) // 62
+    padded = torch.nn.functional.pad(bits.long(), (0, words * 62 - m)).reshape(n, words, 62)
+    packed = (padded << torch.arange(62)).sum(-1)  # [n, words]
+    ids = torch.unique(group, return_inverse=True)[1]
+    for w in range(words):
+        wid = torch.unique(packed[:, w], return_inverse=True)[1]
+        ids = torch.unique(ids * (int(wid.max()) + 1) + wid, return_inverse=True)[1]
+    first = torch.full((int(ids.max()) + 1 if n else 0,), n, dtype=torch.long)
+    first.scatter_reduce_(0, ids, torch.arange(n), "amin")
+    return ids, first
+
+
 class SCMLearner:
     """Alternates functional (δ) and structural (η) phases over merged samples.
 
@@ -145,7 +167,7 @@ class SCMLearner:
         self.M, self.D = num_nodes, step_dim
         self.g = generator or torch.Generator().manual_seed(0)
         self.f = SlotMLP(step_dim, num_nodes, hidden)
-        self.opt = torch.optim.Adam(self.f.parameters(), lr=lr_delta)
+        self.opt = torch.optim.Adam(self.f.parameters(), lr=lr_delta, fused=True)
         self.eta = torch.randn(num_nodes, num_nodes, generator=self.g) * 0.01
         self.eta.fill_diagonal_(-10.0)
         self.beta, self.H, self.sparsity, self.batch_size = lr_eta, H, sparsity, batch_size
@@ -192,9 +214,15 @@ class SCMLearner:
         tn = s.target_node[idx]
         rows = G[:, tn].transpose(0, 1)  # [B, H, M]
         present = s.present[idx].float()
-        mask = rows * present[:, None]
-        pred = self.f(mask, slots[:, None].expand(-1, self.H, -1, -1))
-        nll = ((pred - target[:, None]) ** 2).sum(-1) / (2 * self.noise_var)  # [B, H]
+        mask = rows * present[:, None]  # [B, H, M]
+        # Many of the H draws give a sample the same visible parents (always once σ(η) saturates):
+        # evaluate f_δ once per distinct (sample, mask) and scatter the likelihoods back.
+        B = mask.shape[0]
+        flat = mask.reshape(B * self.H, self.M)
+        inv, first = _distinct_rows(torch.arange(B).repeat_interleave(self.H), flat)
+        ub = first // self.H
+        pred = self.f(flat[first], slots[ub])
+        nll = (((pred - target[ub]) ** 2).sum(-1) / (2 * self.noise_var))[inv].reshape(B, self.H)
         w = torch.softmax(-nll, dim=1)
         sig_rows = torch.sigmoid(self.eta)[tn]  # [B, M]
         grad = ((sig_rows[:, None] - rows) * w[..., None]).sum(1)  # [B, M]
