@@ -1,0 +1,225 @@
+"""Exploration transforms: exact reward values, the torchrl transform contract, state round trips."""
+
+from __future__ import annotations
+
+import doctest
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import Compose, ParallelEnv, SerialEnv, TransformedEnv
+from torchrl.envs.transforms import RNDTransform
+from torchrl.envs.utils import check_env_specs
+
+from vacerl_rl.causal import CausalGraph
+from vacerl_rl.envs import make_env
+from vacerl_rl.transforms import (
+    AddIntrinsicReward,
+    AttentionRewardTransform,
+    CAIRewardTransform,
+    CausalRewardTransform,
+    SimHashCountTransform,
+    goal_reached_later,
+    occurrence_rank,
+)
+from vacerl_rl.transforms import _base, attention_reward, cai, causal_reward, count
+
+OBS = torch.eye(16)
+ACT = torch.eye(4)
+
+
+def fl_step(cell: int, action: int) -> torch.Tensor:
+    return torch.cat([OBS[cell], ACT[action]])
+
+
+def chain_graph() -> CausalGraph:
+    """root (cell 14, right) <- (cell 10, down) <- (cell 6, down) <- (cell 2, down); (cell 0, left)
+    is a node outside the tree. Nodes are in descending score, causes above their effects (the
+    attention-order rule of Phase 3)."""
+    steps = torch.stack([fl_step(14, 2), fl_step(2, 1), fl_step(6, 1), fl_step(10, 1), fl_step(0, 0)])
+    adj = torch.zeros(5, 5, dtype=torch.bool)
+    adj[0, 3] = adj[3, 2] = adj[2, 1] = True  # adjacency[i, j]: j causes i
+    scores = torch.tensor([float("inf"), 0.4, 0.3, 0.2, 0.1])
+    return CausalGraph.from_nodes(steps, steps[:, :16], steps[:, 16:].argmax(-1), scores, adj, "exact", 4)
+
+
+def test_occurrence_rank():
+    assert occurrence_rank(torch.tensor([3, 1, 3, 3, 1, 0])).tolist() == [1, 1, 2, 3, 2, 1]
+
+
+def test_causal_reward_exact_values_depths_and_repeats():
+    g = chain_graph()
+    assert g.depth.tolist() == [0, 3, 2, 1, -1] and g.height == 3
+    alpha = 0.3  # large, so the depth term is visible
+    t = CausalRewardTransform(g, alpha=alpha, r_goal=1.0)
+    cells = [(2, 1), (6, 1), (10, 1), (10, 1), (14, 2), (0, 0), (5, 3), (10, 1), (2, 1)]
+    obs = torch.stack([OBS[c] for c, _ in cells])
+    act = torch.tensor([a for _, a in cells])
+    r = t._bonus(obs, act)
+    r0 = alpha / 3
+    expected = [(1 - 2 * r0) / 1, (1 - r0) / 1, 1.0, 1 / math.sqrt(2), 0.0, 0.0, 0.0, 1 / math.sqrt(3),
+                (1 - 2 * r0) / math.sqrt(2)]
+    assert r.tolist() == pytest.approx(expected, abs=1e-6)
+    assert t.counts.tolist() == [1, 2, 1, 3, 1]  # the root and the off-tree node are counted too
+    assert CausalRewardTransform.expected(3, 3, 2, alpha=alpha) == pytest.approx(expected[-1])
+
+
+def test_causal_reward_env_step_equals_batch_and_replay_sample():
+    g = chain_graph()
+    env = make_env("FL-4x4", seed=3).append_transform(CausalRewardTransform(g, alpha=0.2))
+    torch.manual_seed(0)
+    td = env.rollout(300, break_when_any_done=False)
+    got = td["next", "intrinsic_reward"].clone()
+    assert (got > 0).any()
+    # the same steps through a fresh transform, as a collected batch
+    plain = td.clone()
+    plain["next", "reward"] = plain["next", "reward"] - got
+    fresh = CausalRewardTransform(g, alpha=0.2)
+    out = fresh(plain.clone())
+    torch.testing.assert_close(out["next", "intrinsic_reward"], got)
+    torch.testing.assert_close(out["next", "reward"], td["next", "reward"])
+    # a [B, T] batch is read time-major, as SerialEnv steps it
+    senv = TransformedEnv(SerialEnv(2, [lambda: make_env("FL-4x4", seed=1), lambda: make_env("FL-4x4", seed=2)]),
+                          CausalRewardTransform(g, alpha=0.2))
+    torch.manual_seed(1)
+    btd = senv.rollout(200, break_when_any_done=False)
+    assert btd.batch_size == torch.Size([2, 200])
+    fresh = CausalRewardTransform(g, alpha=0.2)
+    plain = btd.clone()
+    plain["next", "reward"] = plain["next", "reward"] - btd["next", "intrinsic_reward"]
+    torch.testing.assert_close(fresh(plain)["next", "intrinsic_reward"], btd["next", "intrinsic_reward"])
+    senv.close()
+    # on a replay-buffer sample (the transform applied at sampling time)
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(1000), batch_size=50)
+    plain = td.clone()
+    plain["next", "reward"] = plain["next", "reward"] - got
+    del plain["next", "intrinsic_reward"]
+    rb.extend(plain)
+    rb.append_transform(CausalRewardTransform(g, alpha=0.2))
+    sample = rb.sample()
+    check = CausalRewardTransform(g, alpha=0.2)
+    expected = check._bonus(sample["observation"], sample["action"])
+    torch.testing.assert_close(sample["next", "intrinsic_reward"].squeeze(-1), expected)
+
+
+def test_causal_reward_specs_single_serial_parallel_compose():
+    g = chain_graph()
+    env = make_env("FL-4x4", seed=0).append_transform(CausalRewardTransform(g))
+    check_env_specs(env)
+    env = TransformedEnv(make_env("FL-4x4", seed=0), Compose(CausalRewardTransform(g), AddIntrinsicReward(scale=0.0)))
+    check_env_specs(env)
+    senv = TransformedEnv(SerialEnv(2, lambda: make_env("FL-4x4", seed=0)), CausalRewardTransform(g))
+    check_env_specs(senv)
+    senv.close()
+    penv = TransformedEnv(ParallelEnv(2, _fl_env, mp_start_method="fork"), CausalRewardTransform(g))
+    try:
+        check_env_specs(penv)
+    finally:
+        penv.close()
+
+
+def _fl_env():
+    return make_env("FL-4x4", seed=0)
+
+
+def test_causal_reward_state_dict_round_trip_and_update_graph():
+    g = chain_graph()
+    t = CausalRewardTransform(g, alpha=0.1)
+    t._bonus(torch.stack([OBS[10], OBS[10], OBS[6]]), torch.tensor([1, 1, 1]))
+    t2 = CausalRewardTransform()
+    t2.load_state_dict(t.state_dict())
+    assert t2.counts.tolist() == t.counts.tolist() == [0, 0, 1, 2, 0]
+    assert t2.graph.depth.tolist() == g.depth.tolist() and t2.alpha == 0.1
+    obs, act = torch.stack([OBS[10], OBS[2]]), torch.tensor([1, 1])
+    assert t2._bonus(obs, act).tolist() == t._bonus(obs, act).tolist()
+    # a new graph keeps the counts of the nodes that persist (cell 10 / down), not the others
+    steps = torch.stack([fl_step(14, 2), fl_step(10, 1), fl_step(9, 2)])
+    adj = torch.zeros(3, 3, dtype=torch.bool)
+    adj[0, 2] = adj[2, 1] = True
+    g2 = CausalGraph.from_nodes(steps, steps[:, :16], steps[:, 16:].argmax(-1),
+                                torch.tensor([float("inf"), .5, .4]), adj, "exact", 4)
+    t.update_graph(g2)
+    assert t.counts.tolist() == [0, 3, 0]
+    r = t._bonus(OBS[10][None], torch.tensor([1]))
+    assert float(r) == pytest.approx((1 - 0.1 / 2) / 2)  # depth 2 of height 2, 4th visit
+
+
+def test_no_graph_no_bonus():
+    env = make_env("FL-4x4", seed=0).append_transform(CausalRewardTransform())
+    td = env.rollout(10)
+    assert (td["next", "intrinsic_reward"] == 0).all()
+
+
+def test_simhash_count_values_and_batch_equivalence():
+    t = SimHashCountTransform(k=256, alpha=0.5, n_actions=4)
+    obs = torch.stack([OBS[0], OBS[0], OBS[1], OBS[0], OBS[0]])
+    act = torch.tensor([0, 0, 0, 1, 0])
+    r = t._bonus(obs, act)
+    assert r.tolist() == pytest.approx([0.5, 0.5 / math.sqrt(2), 0.5, 0.5, 0.5 / math.sqrt(3)])
+    assert t.count(OBS[[0]], torch.tensor([0])).tolist() == [3]
+    check_env_specs(make_env("FL-4x4", seed=0).append_transform(SimHashCountTransform(alpha=0.5, n_actions=4)))
+    env = make_env("FL-4x4", seed=0).append_transform(SimHashCountTransform(alpha=0.5, n_actions=4))
+    torch.manual_seed(0)
+    td = env.rollout(200, break_when_any_done=False)
+    fresh = SimHashCountTransform(alpha=0.5, n_actions=4)
+    plain = td.clone()
+    plain["next", "reward"] = plain["next", "reward"] - td["next", "intrinsic_reward"]
+    torch.testing.assert_close(fresh(plain)["next", "intrinsic_reward"], td["next", "intrinsic_reward"])
+    t2 = SimHashCountTransform(alpha=0.5, n_actions=4)
+    t2.load_state_dict(fresh.state_dict())
+    assert t2._bonus(obs[:1], act[:1]).tolist() == fresh._bonus(obs[:1], act[:1]).tolist()
+
+
+def test_simhash_merges_similar_steps_only():
+    t = SimHashCountTransform(k=256, alpha=1.0, n_actions=None)
+    x = torch.randn(1, 30)
+    near = x * 2.0  # SimHash is scale invariant: the same code
+    far = -x
+    t._bonus(x, torch.zeros(1, 0))
+    assert t.count(near, torch.zeros(1, 0)).tolist() == [1]
+    assert t.count(far, torch.zeros(1, 0)).tolist() == [0]
+
+
+def test_attention_reward_values():
+    t = AttentionRewardTransform(alpha=0.1, mode="exact", n_actions=4)
+    t.update_table(torch.stack([fl_step(1, 2), fl_step(5, 1)]), torch.tensor([0.8, 0.2]))
+    r = t._bonus(torch.stack([OBS[1], OBS[5], OBS[1], OBS[3]]), torch.tensor([2, 1, 2, 0]))
+    assert r.tolist() == pytest.approx([0.08, 0.02, 0.08 / math.sqrt(2), 0.0])
+    t.update_table(torch.stack([fl_step(5, 1)]), torch.tensor([0.5]))  # counts carried over
+    assert float(t._bonus(OBS[[5]], torch.tensor([1]))) == pytest.approx(0.05 / math.sqrt(2))
+
+
+def test_cai_reward_values_and_labels():
+    t = CAIRewardTransform(obs_dim=4, n_actions=2, alpha=1.0, hidden=32)
+    torch.manual_seed(0)
+    obs = torch.eye(4)[torch.tensor([0, 1, 2, 3] * 64)]
+    act = torch.tensor([0, 1] * 128)
+    act[torch.arange(256) % 4 == 3] = torch.tensor([0, 1] * 32)  # both actions in cell 3
+    label = (obs[:, 3] == 1) & (act == 1)  # only action 1 in cell 3 leads to the goal
+    assert float(t._bonus(obs[:1], act[:1])) == 0.0  # not fitted yet
+    t.fit(obs, act, label, epochs=300, lr=1e-2, generator=torch.Generator().manual_seed(0))
+    r = t._bonus(torch.eye(4), torch.tensor([1, 1, 1, 1]))
+    assert float(r[3]) > 0.5 and float(r[:3].max()) < 0.1 * float(r[3])
+    batch = TensorDict({"collector": {"traj_ids": torch.tensor([0, 0, 0, 1, 1, 2, 2])},
+                        "next": {"success": torch.tensor([0, 0, 1, 0, 0, 0, 1], dtype=torch.bool)}}, [7])
+    assert goal_reached_later(batch).tolist() == [True, True, True, False, False, True, True]
+
+
+def test_rnd_bonus_added_to_reward():
+    target = torch.nn.Sequential(torch.nn.Linear(16, 8))
+    predictor = torch.nn.Sequential(torch.nn.Linear(16, 8))
+    env = TransformedEnv(make_env("FL-4x4", seed=0),
+                         Compose(RNDTransform(target, predictor, normalize_reward=False), AddIntrinsicReward(scale=0.5)))
+    check_env_specs(env)
+    td = env.rollout(20, break_when_any_done=False)
+    env_reward = td["next", "success"].float().reshape(td["next", "reward"].shape)  # FrozenLake: 1 at the goal
+    torch.testing.assert_close(td["next", "reward"], env_reward + 0.5 * td["next", "intrinsic_reward"])
+    assert (td["next", "intrinsic_reward"] > 0).all()
+
+
+@pytest.mark.parametrize("module", [_base, attention_reward, cai, causal_reward, count])
+def test_docstring_examples(module):
+    failures, _ = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+    assert failures == 0

@@ -1,0 +1,68 @@
+"""AttentionRewardTransform: the ATTENTION baseline, ``alpha * a_s(o, a)`` with Eq. 6's count term."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from vacerl_rl.causal.steps import match, step_vectors
+from vacerl_rl.transforms._base import IntrinsicRewardTransform, occurrence_rank
+
+__all__ = ["AttentionRewardTransform"]
+
+
+class AttentionRewardTransform(IntrinsicRewardTransform):
+    """``r+ = alpha * a_s(o, a) / sqrt(n)`` over the dictionary ``D`` of Phase 1.
+
+    The paper's ATTENTION baseline rewards a step by its attention score and, "for fairness",
+    aids early exploration with the count term of Eq. 6; ``n`` counts the visits of the matched
+    dictionary entry (this one included). Steps that match no entry get 0. The dictionary comes
+    from :attr:`vacerl_rl.causal.CausalDiscovery.dictionary` after each round.
+
+    Args:
+        alpha: bonus scale (0.001 in the paper).
+        mode, phi_sim, n_actions: the ``is_sim`` used to match a step to an entry.
+
+    Examples:
+        >>> t = AttentionRewardTransform(alpha=1.0, mode="exact", n_actions=2)
+        >>> t.update_table(torch.tensor([[1., 0., 1., 0.]]), torch.tensor([0.5]))
+        >>> t._bonus(torch.tensor([[1., 0.]] * 2), torch.tensor([0, 0])).tolist()
+        [0.5, 0.3535533845424652]
+    """
+
+    def __init__(self, alpha: float = 0.001, mode: str = "exact", phi_sim: float = 0.9,
+                 n_actions: int | None = None, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.alpha, self.mode, self.phi_sim, self.n_actions = float(alpha), mode, float(phi_sim), n_actions
+        self.table = torch.zeros(0, 0)
+        self.scores = torch.zeros(0)
+        self.counts = torch.zeros(0, dtype=torch.long)
+
+    def update_table(self, steps: torch.Tensor, scores: torch.Tensor) -> None:
+        """New dictionary; entries that match an old one keep its visit count."""
+        counts = torch.zeros(steps.shape[0], dtype=torch.long)
+        if self.table.shape[0] and steps.shape[0]:
+            old = match(steps.float(), self.table, self.mode, self.phi_sim, self.n_actions)
+            counts = torch.where(old >= 0, self.counts[old.clamp_min(0)], counts)
+        self.table, self.scores, self.counts = steps.float(), scores.float(), counts
+
+    def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        n = obs.shape[0]
+        if self.table.shape[0] == 0:
+            return torch.zeros(n)
+        entry = match(step_vectors(obs, action, self.n_actions), self.table, self.mode, self.phi_sim,
+                      self.n_actions)
+        hit = entry >= 0
+        ids = entry[hit]
+        visits = self.counts[ids] + occurrence_rank(ids)
+        self.counts += torch.bincount(ids, minlength=self.table.shape[0])
+        bonus = torch.zeros(n)
+        bonus[hit] = self.alpha * self.scores[ids] / visits.float().sqrt()
+        return bonus
+
+    def get_extra_state(self) -> Any:
+        return {"table": self.table.clone(), "scores": self.scores.clone(), "counts": self.counts.clone()}
+
+    def set_extra_state(self, state: Any) -> None:
+        self.table, self.scores, self.counts = state["table"], state["scores"], state["counts"]
