@@ -21,10 +21,14 @@ from vacerl_rl.transforms import (
     CAIRewardTransform,
     CausalRewardTransform,
     SimHashCountTransform,
+    _base,
+    attention_reward,
+    cai,
+    causal_reward,
+    count,
     goal_reached_later,
     occurrence_rank,
 )
-from vacerl_rl.transforms import _base, attention_reward, cai, causal_reward, count
 
 OBS = torch.eye(16)
 ACT = torch.eye(4)
