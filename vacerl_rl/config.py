@@ -57,19 +57,30 @@ class AlgoConfig:
 
 @dataclass
 class ExplorationConfig:
-    """The exploration bonus. Only ``none`` runs today (the others are issue 4)."""
+    """The exploration bonus: ``none | count | rnd | attention | cai | vacerl`` (DESIGN section 6).
+
+    ``alpha`` scales every bonus (the paper uses 0.001 throughout); ``simhash_k`` is the SimHash
+    width of ``count``; ``rnd_*`` the predictor's Adam rate and passes per batch; ``cai_*`` the
+    width, training passes and window (most recent steps) of CAI's MLP.
+    """
 
     name: str = "none"
     alpha: float = 0.001
+    simhash_k: int = 256
+    rnd_lr: float = 1e-4
+    rnd_epochs: int = 4
+    cai_hidden: int = 64
+    cai_epochs: int = 20
+    cai_window: int = 20000
 
 
 @dataclass
 class CausalConfig:
     """Causal discovery (paper Table A.1 defaults; M / H_s / T_s per task).
 
-    These keys are the CLI contract of DESIGN section 7; the training loop does not read them
-    until the causal outer loop lands (issue 4). :class:`~vacerl_rl.causal.CausalDiscoveryConfig`
-    is the stage's own config.
+    These keys are the CLI contract of DESIGN section 7; the runner maps them onto
+    :class:`~vacerl_rl.causal.CausalDiscoveryConfig`. ``mode`` is the ``is_sim`` rule (``None``:
+    ``exact`` for FrozenLake, ``obs_cos`` for the other discrete tasks).
     """
 
     M: int = 8
@@ -93,6 +104,9 @@ class CausalConfig:
     early_stop_tol: float = 0.0
     buffer_capacity: int = 500
     warm_start: bool = False
+    mode: Optional[str] = None
+    attention_source: str = "decoder"
+    scm_batch: int = 256
 
 
 @dataclass

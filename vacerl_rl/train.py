@@ -21,10 +21,10 @@ from pathlib import Path
 
 import hydra
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from vacerl_rl.config import register_configs
-from vacerl_rl.runner import Runner
+from vacerl_rl.runner import CHECKPOINT, Runner
 
 __all__ = ["main", "run"]
 
@@ -42,8 +42,21 @@ def run(cfg: DictConfig, run_dir: str | os.PathLike) -> dict:
         The summary dict (also written to ``run_dir/summary.json``).
     """
     torch.set_num_threads(int(cfg.torch_threads))
+    resume = cfg.get("resume")
+    if resume:
+        run_dir = Path(resume)
+        ckpt = run_dir / CHECKPOINT
+        if not ckpt.exists():
+            raise FileNotFoundError(f"resume={resume!r}: no {CHECKPOINT} in that directory")
+        saved = OmegaConf.create(torch.load(ckpt, weights_only=False)["cfg"])
+        # the run continues with its own config; only the interruption aid may change
+        saved.stop_after_frames = cfg.stop_after_frames
+        saved.resume = str(resume)
+        cfg = saved
     runner = Runner(cfg, Path(run_dir))
-    summary = runner.train()
+    summary = runner.train(resume=bool(resume))
+    if runner.graph_text():
+        log.info("causal tree of the last round:\n%s", runner.graph_text())
     return summary
 
 

@@ -109,6 +109,9 @@ class CausalDiscovery(TensorDictModuleBase):
         self.seed = int(seed)
         self.round = 0
         self.graph: CausalGraph | None = None
+        #: the dictionary D of the last round: (distinct non-goal steps, their attention score),
+        #: in descending score (the ATTENTION baseline rewards from it)
+        self.dictionary: tuple[torch.Tensor, torch.Tensor] | None = None
         self.last_info: dict = {}
         self._tf: StepTransformer | None = None
 
@@ -148,6 +151,7 @@ class CausalDiscovery(TensorDictModuleBase):
         root = g_uniq[int(torch.argmax(g_cnt))]
         node_steps = torch.cat([root[None], uniq[order][kept]], dim=0)
         node_scores = torch.cat([torch.tensor([float("inf")]), D[order][kept]])
+        self.dictionary = (uniq[order], D[order])
         return node_steps, node_scores
 
     # ------------------------------------------------------------------ the stage

@@ -90,6 +90,17 @@ class SuccessBuffer(TensorDictReplayBuffer):
             self.extend(torch.stack(kept))
         return len(kept)
 
+    def checkpoint_state(self) -> dict:
+        """Everything a resumed run needs: the storage, the ring cursor, the partial episodes."""
+        return {"rb": self.state_dict(), "partial": dict(self._partial), "episodes_seen": self.episodes_seen}
+
+    def load_checkpoint_state(self, state: dict) -> None:
+        """Restores :meth:`checkpoint_state` (into a buffer built with the same arguments)."""
+        if state["rb"]["_storage"].get("initialized", False):  # an empty lazy storage has no shape yet
+            self.load_state_dict(state["rb"])
+        self._partial = dict(state["partial"])
+        self.episodes_seen = int(state["episodes_seen"])
+
     def episodes(self) -> TensorDictBase:
         """All stored episodes as one ``[E, max_len]`` TensorDict (``"length"`` is ``[E, max_len]``
         too, repeated), the input of :class:`~vacerl_rl.causal.CausalDiscovery`."""

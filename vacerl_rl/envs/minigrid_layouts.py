@@ -24,6 +24,10 @@ class KeyCorridorUnitRewardEnv(KeyCorridorEnv):
         return 1.0
 
 
+def _mission() -> str:  # a module-level function, so the env pickles (checkpoints)
+    return "pick up the blue box"
+
+
 class BlockedRoomsEnv(RoomGrid):
     """Rooms in a row, locked doors blocked by balls, keys of the doors' colours, a blue box.
 
@@ -58,7 +62,7 @@ class BlockedRoomsEnv(RoomGrid):
         self.keys: list = []
         self.distractor_objs: list = []
         super().__init__(
-            mission_space=MissionSpace(mission_func=lambda: "pick up the blue box"),
+            mission_space=MissionSpace(mission_func=_mission),
             num_rows=1,
             num_cols=num_rooms,
             room_size=interior + 2,
