@@ -1,0 +1,108 @@
+"""The outer loop of train.py: discovery rounds, graphs on disk, no-success runs, interrupt and resume."""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import threading
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from vacerl_rl.runner import Runner
+from vacerl_rl.train import CONF_DIR, run
+
+TINY_CAUSAL = ["causal.T=1", "causal.F_s=20", "causal.Q_s=20", "causal.tf_epochs=2", "causal.H=4"]
+
+
+def _cfg(overrides):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def _base(method):
+    return [f"exploration={method}", "algo=ppo_small", "algo.n_epochs=2", "frames=2048", "causal.head_frames=512",
+            "causal.rebuild_every=512", "eval.episodes=5", "eval.every=768", "logger.progress=false", *TINY_CAUSAL]
+
+
+@pytest.mark.parametrize("method", ["vacerl", "rnd", "count", "cai"])
+def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method):
+    full = Runner(_cfg(_base(method)), tmp_path / "full")
+    full_summary = full.train()
+    part = run(_cfg(_base(method) + ["stop_after_frames=1024"]), tmp_path / "part")
+    assert part["interrupted"] and part["frames"] == 1024
+    assert (tmp_path / "part" / "checkpoint.pt").exists()
+    resumed = Runner(_cfg(_base(method) + [f"resume={tmp_path / 'part'}"]), tmp_path / "part")
+    summary = resumed.train(resume=True)
+    for key in ("eval_return", "eval_success", "frames", "rounds"):
+        assert summary[key] == full_summary[key], key
+    strip = [{k: v for k, v in r.items() if k != "fps"} for r in _rows(tmp_path / "full" / "metrics.csv")]
+    again = [{k: v for k, v in r.items() if k != "fps"} for r in _rows(tmp_path / "part" / "metrics.csv")]
+    assert again == strip and len(strip) == 3  # evaluations at 768, 1536 and the end
+    for (name, a), (_, b) in zip(full.actor.state_dict().items(), resumed.actor.state_dict().items()):
+        assert torch.equal(a, b), name  # the same policy, bit for bit
+    if method != "rnd":
+        assert str(full.transform.state_dict()) == str(resumed.transform.state_dict())
+
+
+def test_resume_through_the_cli_entry_point(tmp_path):
+    part = run(_cfg(_base("vacerl") + ["stop_after_frames=1024"]), tmp_path / "part")
+    assert part["interrupted"]
+    summary = run(_cfg([f"resume={tmp_path / 'part'}"]), "ignored")  # the saved config is used
+    assert summary["frames"] == 2048 and summary["exploration"] == "vacerl"
+    with pytest.raises(FileNotFoundError, match="no checkpoint.pt"):
+        run(_cfg([f"resume={tmp_path / 'nowhere'}"]), "ignored")
+
+
+def test_vacerl_rounds_write_graphs_and_rewards(tmp_path):
+    out = tmp_path / "run"
+    s = run(_cfg(_base("vacerl")), out)
+    assert s["rounds"] == 3  # at 512 (head), 1024, 1536 frames
+    rounds = _rows(out / "rounds.csv")
+    assert [int(r["frames"]) for r in rounds] == [512, 1024, 1536]
+    assert all(int(r["nodes"]) >= 2 for r in rounds)
+    for r in range(3):
+        for ext in ("json", "dot", "png"):
+            assert (out / "graphs" / f"round_{r}.{ext}").exists()
+    g = json.loads((out / "graphs" / "round_2.json").read_text())
+    assert g["depth"][0] == 0 and g["mode"] == "exact"
+
+
+def test_no_success_yet_keeps_collecting(tmp_path):
+    # MG-2 is never solved by 768 random frames: the rounds say so and the run ends normally
+    out = tmp_path / "run"
+    s = run(_cfg(["task=MG-2", "exploration=vacerl", "algo.n_steps=128", "algo.n_epochs=1", "frames=768",
+                  "causal.head_frames=256", "causal.rebuild_every=256", "eval.episodes=1",
+                  "logger.progress=false", *TINY_CAUSAL]), out)
+    rounds = _rows(out / "rounds.csv")
+    assert len(rounds) == 2 and all(int(r["episodes"]) == 0 and int(r["nodes"]) == 0 for r in rounds)
+    assert s["frames"] == 768 and (out / "summary.json").exists()
+
+
+def test_sigterm_saves_a_checkpoint(tmp_path):
+    cfg = _cfg(_base("count") + ["frames=100000"])
+    runner = Runner(cfg, tmp_path / "run")
+    timer = threading.Timer(3.0, lambda: signal.raise_signal(signal.SIGTERM))
+    timer.start()
+    try:
+        s = runner.train()
+    finally:
+        timer.cancel()
+    assert s["interrupted"] and 0 < s["frames"] < 100000
+    state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    assert state["frames"] == s["frames"]
+    assert state["transform"] is not None  # the SimHash counts travel with the checkpoint
+
+
+def test_unknown_exploration_names_the_options(tmp_path):
+    cfg = _cfg(["exploration=none"])
+    cfg.exploration.name = "curiosity"
+    with pytest.raises(ValueError, match="curiosity.*none, count, rnd, attention, cai, vacerl"):
+        Runner(cfg, tmp_path)
