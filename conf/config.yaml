@@ -1,12 +1,13 @@
-# vacerl-train: the main job is VACERL on FL-4x4 at the paper's budget.
+# vacerl-train: the main job is VACERL on FL-4x4 at the paper's budget (5k frames, H_s 2k, T_s 2k, M 8).
 defaults:
   - base_config
   - task: FL-4x4
   - algo: ppo
-  - exploration: none
+  - exploration: vacerl
   - causal: default
   - logger: csv
   - _self_
+  - experiment: null   # e.g. experiment=table1/fl4x4 (conf/experiment/)
   - override hydra/job_logging: default
 
 seed: 0

@@ -102,12 +102,13 @@ class SuccessBuffer(TensorDictReplayBuffer):
         self.episodes_seen = int(state["episodes_seen"])
 
     def episodes(self) -> TensorDictBase:
-        """All stored episodes as one ``[E, max_len]`` TensorDict (``"length"`` is ``[E, max_len]``
-        too, repeated), the input of :class:`~vacerl_rl.causal.CausalDiscovery`."""
+        """All stored episodes as one ``[E, L]`` TensorDict, ``L`` the longest stored episode
+        (``"length"`` is ``[E, L]`` too, repeated), the input of :class:`~vacerl_rl.causal.CausalDiscovery`."""
         if len(self) == 0:
             raise ValueError("the SuccessBuffer holds no successful episode yet; keep collecting")
         items = self.storage.get(torch.arange(len(self)))
         E = items.shape[0]
-        fields = {k: items.get(k) for k in (*self.step_keys, "mask")}
-        fields["length"] = items.get("length")[:, None].expand(E, self.max_len)
-        return TensorDict(fields, batch_size=[E, self.max_len])
+        L = int(items.get("length").max())  # trimmed to the longest stored episode, not max_len
+        fields = {k: items.get(k)[:, :L] for k in (*self.step_keys, "mask")}
+        fields["length"] = items.get("length")[:, None].expand(E, L)
+        return TensorDict(fields, batch_size=[E, L])

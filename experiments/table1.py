@@ -1,0 +1,93 @@
+"""Table 1 rows (FL-4x4, FL-8x8, MH-1, ...): every method × both PPO settings × seeds, then the table.
+
+    python experiments/table1.py run --row fl4x4 --seeds 0 1 2 3 4 --jobs 2
+    python experiments/table1.py table            # writes experiments/results/table1.md
+
+``run`` is one Hydra multirun (joblib launcher) per row into ``multirun/table1_<row>/``; ``table``
+reads every ``summary.json`` there and prints mean ± std (×100) of the final evaluation return
+over seeds, beside the paper's numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import statistics
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+log = logging.getLogger("table1")
+
+REPO = Path(__file__).resolve().parent.parent
+METHODS = ["none", "count", "rnd", "attention", "cai", "vacerl"]
+ALGOS = {"ppo": "PPO SB3 defaults (n_steps 2048)", "ppo_small": "PPO small-budget (n_steps 256)"}
+PAPER = {  # Table 1 of the paper, ×100, mean ± std over 3 runs: PPO, Count, RND, ATTENTION, CAI, VACERL
+    "FL-4x4": ["66 ± 47", "33 ± 57", "48 ± 50", "32 ± 56", "0 ± 0", "97 ± 4"],
+    "FL-8x8": ["66 ± 58", "0 ± 0", "66 ± 57", "59 ± 53", "0 ± 0", "96 ± 4"],
+    "MH-1": ["66 ± 57", "99 ± 0", "88 ± 20", "66 ± 57", "33 ± 57", "99 ± 0"],
+}
+ROWS = {"fl4x4": "FL-4x4", "fl8x8": "FL-8x8", "mh1": "MH-1"}
+
+
+def run(args) -> None:
+    cmd = [sys.executable, "-m", "vacerl_rl.train", "-m", f"experiment=table1/{args.row}",
+           f"algo={','.join(args.algos)}", f"exploration={','.join(args.methods)}",
+           f"seed={','.join(map(str, args.seeds))}", "hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}",
+           "logger.progress=false", f"hydra.sweep.dir={REPO / 'multirun' / ('table1_' + args.row)}",
+           "hydra.sweep.subdir=${hydra.job.num}_${exploration.name}_n${algo.n_steps}_s${seed}", *args.extra]
+    log.info("%s", " ".join(cmd))
+    subprocess.run(cmd, check=True, cwd=REPO)
+
+
+def table(args) -> None:
+    runs = defaultdict(list)
+    for p in sorted((REPO / "multirun").glob("table1_*/*/summary.json")):
+        s = json.loads(p.read_text())
+        runs[(s["task"], s["n_steps"], s["exploration"])].append((s["seed"], 100 * s["eval_return"]))
+    lines = ["# Table 1 rows: final evaluation return ×100 (50 episodes), mean ± std over seeds", "",
+             "Command: `python experiments/table1.py run --row <row> --seeds 0 1 2 3 4` then "
+             "`python experiments/table1.py table`.", "",
+             "| task | PPO setting | seeds | PPO | Count | RND | ATTENTION | CAI | VACERL |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    tasks = sorted({k[0] for k in runs}, key=lambda t: list(PAPER).index(t) if t in PAPER else 99)
+    for task in tasks:
+        if task in PAPER:
+            lines.append(f"| {task} | paper (SB3 PPO) | 3 | " + " | ".join(PAPER[task]) + " |")
+        for n_steps in sorted({k[1] for k in runs if k[0] == task}, reverse=True):
+            cells, seeds = [], set()
+            for m in METHODS:
+                vals = [v for _, v in sorted(runs.get((task, n_steps, m), []))]
+                seeds |= {s for s, _ in runs.get((task, n_steps, m), [])}
+                if not vals:
+                    cells.append("–")
+                    continue
+                sd = statistics.stdev(vals) if len(vals) > 1 else 0.0
+                cells.append(f"{statistics.mean(vals):.0f} ± {sd:.0f} ({len(vals)})")
+            lines.append(f"| {task} | ours, n_steps {n_steps} | {len(seeds)} | " + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    out = REPO / "experiments" / "results" / "table1.md"
+    out.write_text(text)
+    log.info("\n%s\nwritten to %s", text, out)
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    p = argparse.ArgumentParser()
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("--row", choices=sorted(ROWS), required=True)
+    r.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    r.add_argument("--methods", nargs="+", default=METHODS)
+    r.add_argument("--algos", nargs="+", default=list(ALGOS))
+    r.add_argument("--jobs", type=int, default=2)
+    r.add_argument("extra", nargs="*", help="further Hydra overrides")
+    sub.add_parser("table")
+    args = p.parse_args()
+    run(args) if args.cmd == "run" else table(args)
+
+
+if __name__ == "__main__":
+    main()
