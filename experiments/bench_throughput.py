@@ -3,7 +3,12 @@
 Same hyperparameters for (b) and (c) (SB3 defaults, entropy 0.001; batch of 2048 frames, 10 epochs
 of minibatches of 64), one torch thread per process. Prints (b)/(a) and (b)/(c) per task.
 
+``--transform`` instead measures the cost of VACERL's reward between discovery rounds: the PPO
+loop with a :class:`CausalRewardTransform` of ``M`` nodes (real steps of the task, a random tree)
+against the same loop without it, in the same process, and prints the ratio (target ≥ 0.9).
+
     python experiments/bench_throughput.py --frames 8192 --tasks FL-4x4 MG-2
+    python experiments/bench_throughput.py --transform --frames 8192 --tasks FL-4x4 MG-2
 """
 
 from __future__ import annotations
@@ -17,8 +22,11 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 
-from vacerl_rl.envs import make_gym_env
+from vacerl_rl.causal import CausalGraph, step_vectors
+from vacerl_rl.envs import make_env, make_gym_env
+from vacerl_rl.runner import Runner
 from vacerl_rl.train import CONF_DIR, run
+from vacerl_rl.transforms import CausalRewardTransform
 
 log = logging.getLogger("bench_throughput")
 
@@ -40,10 +48,47 @@ def ours_fps(task: str, frames: int, num_envs: int) -> float:
     n_steps = 2048 // num_envs
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose(config_name="config", overrides=[
-            f"task={task}", f"frames={frames}", "eval.episodes=1", "logger.progress=false",
+            f"task={task}", f"frames={frames}", "eval.episodes=1", "logger.progress=false", "exploration=none",
             f"algo.num_envs={num_envs}", f"algo.n_steps={n_steps}"])
     with tempfile.TemporaryDirectory() as d:
         return run(cfg, d)["fps"]
+
+
+def bench_graph(task: str, M: int, seed: int = 0) -> CausalGraph:
+    """M distinct real steps of the task (a random rollout) as nodes, each node's parent drawn
+    among the nodes before it: a random tree rooted at node 0."""
+    env = make_env(task, seed=seed)
+    torch.manual_seed(seed)
+    td = env.rollout(5000, break_when_any_done=False)
+    n_actions = int(env.action_spec.space.n)
+    steps = step_vectors(td["observation"], td["action"], n_actions)
+    uniq = torch.unique(steps, dim=0)
+    nodes = uniq[torch.randperm(uniq.shape[0])[:M]]
+    K = nodes.shape[0]
+    adj = torch.zeros(K, K, dtype=torch.bool)
+    for i in range(1, K):
+        adj[int(torch.randint(0, i, ())), i] = True  # node i causes an earlier node
+    scores = torch.cat([torch.tensor([float("inf")]), torch.linspace(1.0, 0.1, K - 1)])
+    mode = "exact" if task.startswith("FL") else "obs_cos"
+    obs_dim = steps.shape[-1] - n_actions
+    return CausalGraph.from_nodes(nodes, nodes[:, :obs_dim], nodes[:, obs_dim:].argmax(-1), scores, adj, mode,
+                                  n_actions, attention_order=False)
+
+
+def transform_ratio(task: str, frames: int, M: int) -> tuple[float, float, int]:
+    """(plain PPO f/s, PPO + CausalRewardTransform f/s, tree nodes), one process, same config."""
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[
+            f"task={task}", f"frames={frames}", "eval.episodes=1", "logger.progress=false", "exploration=none"])
+    graph = bench_graph(task, M)
+    out = []
+    for with_transform in (False, True, False, True):  # interleaved, to even out machine noise
+        with tempfile.TemporaryDirectory() as d:
+            runner = Runner(cfg, d)
+            if with_transform:
+                runner.env.append_transform(CausalRewardTransform(graph))
+            out.append(runner.train()["fps"])
+    return (out[0] + out[2]) / 2, (out[1] + out[3]) / 2, int((graph.depth >= 1).sum())
 
 
 def sb3_fps(task: str, frames: int) -> float:
@@ -61,9 +106,18 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=8192)
     p.add_argument("--tasks", nargs="+", default=["FL-4x4", "MG-2"])
     p.add_argument("--num-envs", type=int, nargs="+", default=[1, 8])
+    p.add_argument("--transform", action="store_true", help="measure CausalRewardTransform's cost")
+    p.add_argument("--M", type=int, nargs="+", default=None, help="nodes per task (default FL 8, MG 70)")
     args = p.parse_args()
     torch.set_num_threads(1)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    if args.transform:
+        for i, task in enumerate(args.tasks):
+            M = args.M[i] if args.M else (8 if task.startswith("FL") else 70)
+            plain, with_t, in_tree = transform_ratio(task, args.frames, M)
+            log.info("%-8s M=%d (%d in the tree)  PPO %6.0f f/s  PPO+CausalRewardTransform %6.0f f/s  ratio %.3f",
+                     task, M, in_tree, plain, with_t, with_t / plain)
+        return
     rows = []
     for task in args.tasks:
         a = raw_env_fps(task, 20000)

@@ -105,6 +105,7 @@ class CausalConfig:
     buffer_capacity: int = 500
     warm_start: bool = False
     mode: Optional[str] = None
+    min_support: int = 2
     attention_source: str = "decoder"
     scm_batch: int = 256
 

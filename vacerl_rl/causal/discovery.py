@@ -46,6 +46,9 @@ class CausalDiscoveryConfig:
         early_stop_tol: end the schedule when an alternation moves no σ(η) by more (0: never).
         warm_start: keep the StepTransformer's weights between rounds (default: re-train, as the
             paper does).
+        min_support: a crucial step (with its similar steps) must occur in at least this many
+            episodes (capped by the buffer size); steps seen once, like Noisy-TV noise, never
+            become nodes.
     """
 
     M: int = 8
@@ -68,6 +71,7 @@ class CausalDiscoveryConfig:
     attention_order: bool = True
     early_stop_tol: float = 0.0
     warm_start: bool = False
+    min_support: int = 2
     action_names: list = field(default_factory=list)
 
 
@@ -142,8 +146,12 @@ class CausalDiscovery(TensorDictModuleBase):
         uniq, inv = torch.unique(steps[cand_mask], dim=0, return_inverse=True)
         D = torch.full((uniq.shape[0],), -1.0).scatter_reduce(0, inv, scores[cand_mask], "amax")
         order = torch.argsort(D, descending=True, stable=True)
+        ep = torch.arange(E)[:, None].expand(E, L)[cand_mask]
+        pairs = torch.unique(inv * E + ep)  # distinct (step, episode) pairs
+        support = torch.bincount(pairs // E, minlength=uniq.shape[0])
         kept = greedy_group(uniq[order], cfg.M - 1, cfg.mode, cfg.phi_sim, self.n_actions,
-                            exclude=torch.unique(goal_steps, dim=0))
+                            exclude=torch.unique(goal_steps, dim=0), support=support[order],
+                            min_support=min(cfg.min_support, E))
         if kept.numel() < cfg.M - 1:
             warnings.warn(f"Only {kept.numel()} distinct crucial steps (M={cfg.M}): the graph has "
                           f"{kept.numel() + 1} nodes", stacklevel=3)

@@ -154,7 +154,11 @@ class CausalGraph:
             name = self.action_names[a] if a < len(self.action_names) else f"a={a}"
         else:
             name = "a=" + ",".join(f"{x:.2f}" for x in self.actions[i].tolist())
-        return f"#{i} {name} s={float(self.scores[i]):.3f}"
+        o = self.obs[i]
+        where = ""
+        if o.numel() and bool(((o == 0) | (o == 1)).all()) and int(o.sum()) == 1:  # one-hot (FrozenLake)
+            where = f" at cell {int(o.argmax())}"
+        return f"#{i} {name}{where} s={float(self.scores[i]):.3f}"
 
     def to_dot(self) -> str:
         """Graphviz source: every learned edge; tree edges bold, nodes outside the tree grey."""

@@ -80,7 +80,8 @@ def match(steps: torch.Tensor, nodes: torch.Tensor, mode: str, phi_sim: float, n
 
 
 def greedy_group(candidates: torch.Tensor, max_nodes: int, mode: str, phi_sim: float,
-                 n_actions: int | None, exclude: torch.Tensor | None = None) -> torch.Tensor:
+                 n_actions: int | None, exclude: torch.Tensor | None = None,
+                 support: torch.Tensor | None = None, min_support: int = 1) -> torch.Tensor:
     """Walks candidates (sorted by descending score) and keeps each one not similar to a kept one.
 
     Each kept candidate marks every candidate similar to it as covered in one vectorised call, so
@@ -91,6 +92,10 @@ def greedy_group(candidates: torch.Tensor, max_nodes: int, mode: str, phi_sim: f
         max_nodes: the most candidates to keep.
         mode, phi_sim, n_actions: the similarity (see :func:`similarity_matrix`).
         exclude: ``[E, D]`` steps whose similar candidates may not be kept (the goal steps).
+        support: ``[U]`` in how many episodes each candidate occurs.
+        min_support: a candidate is kept only if the candidates similar to it (itself included,
+            not yet covered) occur in at least this many episodes in all: a step seen once, such
+            as a Noisy-TV frame of fresh noise, can neither recur nor be learned as a cause.
 
     Returns:
         Indices into ``candidates`` of the kept ones, in score order.
@@ -104,7 +109,9 @@ def greedy_group(candidates: torch.Tensor, max_nodes: int, mode: str, phi_sim: f
         if free.numel() == 0:
             break
         k = int(free[0])
-        kept.append(k)
-        covered |= similarity_matrix(candidates, candidates[k:k + 1], mode, phi_sim, n_actions)[:, 0]
-        covered[k] = True
+        group = similarity_matrix(candidates, candidates[k:k + 1], mode, phi_sim, n_actions)[:, 0]
+        group[k] = True
+        if support is None or int(support[group & ~covered].sum()) >= min_support:
+            kept.append(k)
+        covered |= group
     return torch.tensor(kept, dtype=torch.long)

@@ -1,0 +1,83 @@
+"""Causal discovery on synthetic episodes of known structure (issue 3's recovery tests).
+
+The chain and fork recovery at the paper's schedule is not reached yet: Phase 1's attention does not
+single out the causal steps among 30 irrelevant kinds (see README, "Status"). Those tests are
+strict xfails, so they start failing, as a signal to flip them, the day the stage recovers them.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
+
+A, B, C, G, X = (1, 0), (5, 1), (9, 2), (15, 3), (6, 0)
+
+
+def _labels(graph):
+    return list(zip(graph.obs.argmax(-1).tolist(), graph.actions.tolist()))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_noisy_tv_step_never_becomes_a_node(seed):
+    eps = synthetic_episodes([[A], [B], [C]], G, 40, noisy_tv=True, seed=seed)
+    tv = eps["action"] == 3
+    assert int((tv & eps["mask"]).sum()) >= 40  # the TV is watched in every episode
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=8, T=1, F_s=50, Q_s=50, tf_epochs=5), n_actions=4, seed=seed)
+    cd(eps)
+    assert 3 not in cd.graph.actions.tolist()[1:]  # no "watch TV" node
+    assert cd.graph.num_nodes == 8
+    # without the support rule the TV frames, unique noise, would crowd the top-M
+    cd0 = CausalDiscovery(CausalDiscoveryConfig(M=8, T=1, F_s=50, Q_s=50, tf_epochs=5, min_support=1),
+                          n_actions=4, seed=seed)
+    cd0(eps)
+    assert 3 in cd0.graph.actions.tolist()[1:]
+
+
+def test_frequent_distractor_enters_the_tree_at_a_bounded_rate():
+    """A distractor in 90% of the episodes at random positions: over 10 seeds it entered the tree
+    3 times (T 2, F_s = Q_s = 300, 50 episodes, M 8). The bound keeps that rate from growing."""
+    in_tree = 0
+    for seed in range(10):
+        eps = synthetic_episodes([[A], [B], [C]], G, 50, distractor=X, distractor_prob=0.9, seed=seed)
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=8, T=2, F_s=300, Q_s=300), n_actions=4, seed=seed)
+        cd(eps)
+        lab = _labels(cd.graph)
+        in_tree += X in lab and int(cd.graph.depth[lab.index(X)]) >= 0
+    assert in_tree / 10 <= 0.4
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="Phase 1 does not yet put every causal step in the top-M")
+@pytest.mark.parametrize("structure", [[[A], [B], [C]], [[A, B], [C]]], ids=["chain", "fork"])
+def test_paper_schedule_recovers_the_structure(structure):
+    for seed in range(3):
+        eps = synthetic_episodes(structure, G, 50, seed=seed)
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=8), n_actions=4, seed=seed)
+        cd(eps)
+        g = cd.graph
+        lab = _labels(g)
+        assert {A, B, C} <= set(lab)
+        idx = {s: lab.index(s) for s in (A, B, C)}
+        assert bool(g.adjacency[0, idx[C]])  # C -> goal
+        if structure[0] == [A]:
+            assert bool(g.adjacency[idx[C], idx[B]]) and bool(g.adjacency[idx[B], idx[A]])
+            assert int(g.depth[idx[C]]) == 1 and int(g.depth[idx[B]]) > 1 and int(g.depth[idx[A]]) > 1
+        else:
+            assert bool(g.adjacency[idx[C], idx[A]]) and bool(g.adjacency[idx[C], idx[B]])
+
+
+def test_recurring_steps_are_nodes_and_one_off_steps_are_not():
+    """Exact rule of the support filter: a step in a single episode is not a node when others recur."""
+    obs = torch.eye(8)
+    seq = [[0, 1, 7], [0, 1, 7], [2, 1, 7], [0, 3, 7]]  # step 2 and 3 occur once, 0 and 1 recur
+    from tensordict import TensorDict
+
+    o = obs[torch.tensor(seq)]
+    eps = TensorDict({"observation": o, "action": torch.zeros(4, 3, dtype=torch.long),
+                      "mask": torch.ones(4, 3, dtype=torch.bool)}, [4, 3])
+    with pytest.warns(UserWarning, match="Only 2 distinct crucial steps"):
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=6, T=1, F_s=5, Q_s=5, tf_epochs=1), n_actions=1)
+        cd(eps)
+    assert sorted(cd.graph.obs.argmax(-1).tolist()[1:]) == [0, 1]
