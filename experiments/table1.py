@@ -19,6 +19,8 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+from omegaconf import OmegaConf
+
 log = logging.getLogger("table1")
 
 REPO = Path(__file__).resolve().parent.parent
@@ -46,19 +48,26 @@ def table(args) -> None:
     runs = defaultdict(list)
     for p in sorted((REPO / "multirun").glob("table1_*/*/summary.json")):
         s = json.loads(p.read_text())
-        runs[(s["task"], s["n_steps"], s["exploration"])].append((s["seed"], 100 * s["eval_return"]))
+        cfg = OmegaConf.load(p.parent / ".hydra" / "config.yaml")
+        method = s["exploration"]
+        if method == "vacerl" and float(cfg.causal.get("bonus_scale", 1.0)) != 1.0:
+            method = f"vacerl×{float(cfg.causal.bonus_scale):g}"
+        runs[(s["task"], s["n_steps"], method)].append((s["seed"], 100 * s["eval_return"]))
+    methods = METHODS + sorted({k[2] for k in runs if k[2] not in METHODS})
     lines = ["# Table 1 rows: final evaluation return ×100 (50 episodes), mean ± std over seeds", "",
              "Command: `python experiments/table1.py run --row <row> --seeds 0 1 2 3 4` then "
              "`python experiments/table1.py table`.", "",
-             "| task | PPO setting | seeds | PPO | Count | RND | ATTENTION | CAI | VACERL |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| task | PPO setting | seeds | PPO | Count | RND | ATTENTION | CAI | VACERL |"
+             + "".join(f" {m.upper()} |" for m in methods[len(METHODS):]),
+             "|---|---|---|---|---|---|---|---|---|" + "---|" * (len(methods) - len(METHODS))]
     tasks = sorted({k[0] for k in runs}, key=lambda t: list(PAPER).index(t) if t in PAPER else 99)
     for task in tasks:
         if task in PAPER:
-            lines.append(f"| {task} | paper (SB3 PPO) | 3 | " + " | ".join(PAPER[task]) + " |")
+            lines.append(f"| {task} | paper (SB3 PPO) | 3 | " + " | ".join(PAPER[task]) + " |"
+                         + " |" * (len(methods) - len(METHODS)))
         for n_steps in sorted({k[1] for k in runs if k[0] == task}, reverse=True):
             cells, seeds = [], set()
-            for m in METHODS:
+            for m in methods:
                 vals = [v for _, v in sorted(runs.get((task, n_steps, m), []))]
                 seeds |= {s for s, _ in runs.get((task, n_steps, m), [])}
                 if not vals:

@@ -89,6 +89,7 @@ class CausalConfig:
     phi_sim: float = 0.9
     phi_causal: float = 0.7
     alpha: float = 0.001
+    bonus_scale: float = 1.0
     r_goal: float = 1.0
     T: int = 10
     F_s: int = 600

@@ -28,6 +28,8 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         graph: the causal graph (``None``: no bonus until :meth:`update_graph`).
         r_goal: ``r_g``, the env's reward at the goal.
         alpha: ``alpha`` of ``r0``.
+        scale: a factor on ``r+`` (1: Eq. 5-6 as written; the paper's "intrinsic coefficient"
+            0.001 may be meant here, see README "Decisions").
         obs_key, action_key, out_key, add_to_reward: see :class:`IntrinsicRewardTransform`.
 
     Examples:
@@ -47,10 +49,10 @@ class CausalRewardTransform(IntrinsicRewardTransform):
     """
 
     def __init__(self, graph: CausalGraph | None = None, *, r_goal: float = 1.0, alpha: float = 0.001,
-                 obs_key: str = "observation", action_key: str = "action",
+                 scale: float = 1.0, obs_key: str = "observation", action_key: str = "action",
                  out_key: str = "intrinsic_reward", add_to_reward: bool = True) -> None:
         super().__init__(obs_key, action_key, out_key, add_to_reward)
-        self.r_goal, self.alpha = float(r_goal), float(alpha)
+        self.r_goal, self.alpha, self.scale = float(r_goal), float(alpha), float(scale)
         self.graph: CausalGraph | None = None
         self.counts = torch.zeros(0, dtype=torch.long)
         if graph is not None:
@@ -88,16 +90,17 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         visits = self.counts[ids] + occurrence_rank(ids)
         self.counts += torch.bincount(ids, minlength=g.num_nodes)
         bonus = torch.zeros(n)
-        bonus[hit] = self._node_reward[ids] / visits.float().sqrt()
+        bonus[hit] = self.scale * self._node_reward[ids] / visits.float().sqrt()
         return bonus
 
     # ------------------------------------------------------------------ state
     def get_extra_state(self) -> Any:
         return {"graph": self.graph.to_dict() if self.graph is not None else None,
-                "counts": self.counts.clone(), "r_goal": self.r_goal, "alpha": self.alpha}
+                "counts": self.counts.clone(), "r_goal": self.r_goal, "alpha": self.alpha, "scale": self.scale}
 
     def set_extra_state(self, state: Any) -> None:
         self.r_goal, self.alpha = float(state["r_goal"]), float(state["alpha"])
+        self.scale = float(state.get("scale", 1.0))
         self.graph = None
         if state["graph"] is not None:
             self.update_graph(CausalGraph.from_dict(state["graph"]))
