@@ -196,9 +196,12 @@ class CausalGraph:
                 pos[i] = (x, y)
                 image = len(self.obs_shape) == 3 and int(self.obs_shape[-1]) == 3
                 ax = fig.add_axes([x - 0.35 / ncol, y - 0.3 / nrow, 0.7 / ncol, 0.6 / nrow])
+                side = int(round(self.obs[i].numel() ** 0.5))
                 if image:
                     view = self.obs[i].reshape([int(x) for x in self.obs_shape])[..., 0].T.numpy()
                     ax.imshow(view, cmap="tab10", vmin=0, vmax=10)
+                elif side * side == self.obs[i].numel() and len(self.obs_shape) == 1:  # FrozenLake one-hot
+                    ax.imshow(self.obs[i].reshape(side, side).numpy(), cmap="Blues", vmin=0, vmax=1)
                 else:
                     ax.imshow(self.obs[i].reshape(1, -1).numpy(), cmap="viridis", aspect="auto")
                 ax.set_xticks([]), ax.set_yticks([])
