@@ -26,10 +26,13 @@ def buffer(case: str):
         eps = synthetic_episodes([[(1, 0)], [(5, 1)], [(9, 2)]], (15, 3), 50, obs_dim=16, n_actions=4,
                                  noise_per_episode=(4, 9), seed=0)
         return eps, 4, "exact", 8
-    # 147-dim observation + 7 actions = 154-dim steps; long episodes of continuous-valued views
+    # 147-dim observation + 7 actions = 154-dim steps; long episodes whose views recur, as
+    # MiniGrid's do: each step is one of 60 views (random 7x7x3 codes) with one of 7 actions, so
+    # the top-M nodes match thousands of steps and Phase 2 gets a realistic sample count
     g = torch.Generator().manual_seed(0)
     E, L = 40, 500
-    obs = torch.randint(0, 11, (E, L, 147), generator=g).float()
+    vocab = torch.randint(0, 11, (60, 147), generator=g).float()
+    obs = vocab[torch.randint(0, 60, (E, L), generator=g)]
     act = torch.randint(0, 7, (E, L), generator=g)
     lengths = torch.randint(100, L + 1, (E,), generator=g)
     mask = torch.arange(L)[None] < lengths[:, None]

@@ -81,3 +81,39 @@ def test_recurring_steps_are_nodes_and_one_off_steps_are_not():
         cd = CausalDiscovery(CausalDiscoveryConfig(M=6, T=1, F_s=5, Q_s=5, tf_epochs=1), n_actions=1)
         cd(eps)
     assert sorted(cd.graph.obs.argmax(-1).tolist()[1:]) == [0, 1]
+
+
+def test_large_observations_are_encoded_and_matched_from_raw():
+    """MiniHack-sized observations (2,000 values) are encoded by a fixed projection; the graph
+    carries it, so raw steps map to the nodes the stage assigned them to."""
+    from tensordict import TensorDict
+
+    from vacerl_rl.transforms import CausalRewardTransform
+
+    g = torch.Generator().manual_seed(0)
+    vocab = torch.rand(12, 2000, generator=g)
+    idx = torch.randint(0, 12, (20, 15), generator=g)
+    eps = TensorDict({"observation": vocab[idx], "action": torch.randint(0, 3, (20, 15), generator=g),
+                      "mask": torch.ones(20, 15, dtype=torch.bool)}, [20, 15])
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=6, mode="obs_cos", phi_sim=0.99, T=1, F_s=10, Q_s=10,
+                                               tf_epochs=2), n_actions=3)
+    cd(eps)
+    graph = cd.graph
+    assert graph.proj_spec == [2000, 128, 0] and graph.steps.shape[-1] == 128 + 3
+    node = eps["causal", "node"].clone()
+    node[:, -1] = -1  # the last step of each episode is the root by definition, not by match
+    mapped = node >= 0
+    raw = graph.match(graph.encode(eps["observation"][mapped], eps["action"][mapped]))
+    assert torch.equal(raw, node[mapped])
+    # and the reward transform, fed raw observations, rewards exactly the tree nodes
+    t = CausalRewardTransform(graph)
+    bonus = t._bonus(eps["observation"][mapped], eps["action"][mapped])
+    in_tree = graph.depth[node[mapped]] >= 1
+    assert bool((bonus[in_tree] > 0).all()) and bool((bonus[~in_tree] == 0).all())
+    assert _json_roundtrip(graph).proj_spec == graph.proj_spec
+
+
+def _json_roundtrip(graph):
+    from vacerl_rl.causal import CausalGraph
+
+    return CausalGraph.from_json(graph.to_json())

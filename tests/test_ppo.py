@@ -31,18 +31,28 @@ def test_ppo_update_changes_policy_and_uses_torchrl_loss():
 
 
 def test_ppo_solves_frozenlake_4x4(tmp_path):
-    cfg = _cfg(["task=FL-4x4", "algo=ppo_small", "frames=12288", "eval.episodes=50", "seed=0",
-                "logger.progress=false"])
+    cfg = _cfg(["task=FL-4x4", "algo=ppo_small", "exploration=none", "frames=12288", "eval.episodes=50",
+                "seed=0", "logger.progress=false"])
     summary = run(cfg, tmp_path)
     assert summary["eval_success"] >= 0.9
     assert summary["frames"] == 12288
 
 
 def test_same_seed_same_numbers(tmp_path):
-    over = ["task=FL-4x4", "algo=ppo_small", "frames=512", "eval.episodes=5", "seed=3", "logger.progress=false"]
+    over = ["task=FL-4x4", "algo=ppo_small", "exploration=none", "frames=512", "eval.episodes=5", "seed=3",
+            "logger.progress=false"]
     a = run(_cfg(over), tmp_path / "a")
     b = run(_cfg(over), tmp_path / "b")
     assert a["eval_return"] == b["eval_return"] and a["eval_success"] == b["eval_success"]
     ma = (tmp_path / "a" / "metrics.csv").read_text().splitlines()[1].split(",")[:3]
     mb = (tmp_path / "b" / "metrics.csv").read_text().splitlines()[1].split(",")[:3]
     assert ma == mb
+
+
+@pytest.mark.slow
+def test_vacerl_solves_frozenlake_4x4_at_the_paper_budget(tmp_path):
+    """The main job's settings with the small-budget PPO: seed 2 reached 0.96 in the Table 1 sweep."""
+    cfg = _cfg(["experiment=table1/fl4x4", "exploration=vacerl", "algo=ppo_small", "seed=2",
+                "logger.progress=false"])
+    summary = run(cfg, tmp_path)
+    assert summary["rounds"] == 2 and summary["eval_success"] >= 0.9

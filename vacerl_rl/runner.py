@@ -119,6 +119,15 @@ class Runner:
     Args:
         cfg: the resolved :class:`~vacerl_rl.config.TrainConfig`.
         run_dir: where ``metrics.csv``, ``summary.json``, graphs, logs and checkpoints go.
+
+    Examples:
+        >>> from hydra import compose, initialize_config_dir
+        >>> from vacerl_rl.train import CONF_DIR
+        >>> with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        ...     cfg = compose("config", overrides=["exploration=count", "algo=ppo_small", "frames=512"])
+        >>> summary = Runner(cfg, "/tmp/vacerl_example").train()  # doctest: +SKIP
+        >>> sorted(summary)[:3]  # doctest: +SKIP
+        ['eval_return', 'eval_success', 'exploration']
     """
 
     def __init__(self, cfg: DictConfig, run_dir: Path) -> None:
@@ -275,7 +284,7 @@ class Runner:
         if self.method == "vacerl":
             self.transform.update_graph(graph)
         else:
-            self.transform.update_table(*self.discovery.dictionary)
+            self.transform.update_table(*self.discovery.dictionary, proj=self.discovery.proj)
         info = {**self.discovery.last_info, "round": r, "frames": self.frames,
                 "discovery_s": time.perf_counter() - t0}
         self.rounds.append(info)

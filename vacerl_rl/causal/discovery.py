@@ -14,7 +14,7 @@ from tensordict.nn import TensorDictModuleBase
 from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, build_samples, edges_from_eta
-from vacerl_rl.causal.steps import SIM_MODES, greedy_group, match, step_vectors
+from vacerl_rl.causal.steps import SIM_MODES, greedy_group, match, obs_projection, step_vectors
 
 __all__ = ["CausalDiscoveryConfig", "CausalDiscovery"]
 
@@ -49,6 +49,9 @@ class CausalDiscoveryConfig:
         min_support: a crucial step (with its similar steps) must occur in at least this many
             episodes (capped by the buffer size); steps seen once, like Noisy-TV noise, never
             become nodes.
+        encode_above: observations with more values than this (MiniHack pixels) are encoded by a
+            fixed random projection to ``encode_dim`` values (DESIGN: "an encoded image");
+            the graph carries the encoding so the transforms match raw observations.
     """
 
     M: int = 8
@@ -72,6 +75,8 @@ class CausalDiscoveryConfig:
     early_stop_tol: float = 0.0
     warm_start: bool = False
     min_support: int = 2
+    encode_above: int = 1024
+    encode_dim: int = 128
     action_names: list = field(default_factory=list)
 
 
@@ -118,6 +123,7 @@ class CausalDiscovery(TensorDictModuleBase):
         self.dictionary: tuple[torch.Tensor, torch.Tensor] | None = None
         self.last_info: dict = {}
         self._tf: StepTransformer | None = None
+        self.proj: list = []  # the observation encoding of the last round (see encode_above)
 
     # ------------------------------------------------------------------ helpers
     def _step_vectors(self, episodes: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
@@ -133,7 +139,10 @@ class CausalDiscovery(TensorDictModuleBase):
             bad = (~torch.isfinite(obs.reshape(*lead, -1))).any(-1) & mask
             e, t = bad.nonzero()[0].tolist()
             raise ValueError(f"NaN or inf in observations (episode {e}, step {t}); clean the buffer first")
-        steps = step_vectors(obs, episodes["action"], self.n_actions)
+        obs_dim = int(obs.reshape(*lead, -1).shape[-1])
+        self.proj = [obs_dim, self.cfg.encode_dim, 0] if obs_dim > self.cfg.encode_above else []
+        proj = obs_projection(*self.proj) if self.proj else None
+        steps = step_vectors(obs, episodes["action"], self.n_actions, proj)
         return steps, mask
 
     def _nodes(self, steps, lengths, scores):
@@ -229,7 +238,7 @@ class CausalDiscovery(TensorDictModuleBase):
             self.graph = CausalGraph.from_nodes(
                 node_steps, node_steps[:, :n_obs], actions, node_scores, adjacency, cfg.mode, self.n_actions,
                 cfg.phi_sim, eta=learner.eta.clone(), obs_shape=list(episodes["observation"].shape[2:]),
-                action_names=cfg.action_names, attention_order=cfg.attention_order,
+                action_names=cfg.action_names, attention_order=cfg.attention_order, proj=self.proj,
             )
             info["phase3_s"] = time.perf_counter() - t0
         info["_scores"], info["_node"] = scores, node

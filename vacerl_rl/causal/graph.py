@@ -10,6 +10,7 @@ import torch
 from tensordict import tensorclass
 
 from vacerl_rl.causal.steps import match as _match
+from vacerl_rl.causal.steps import obs_projection, step_vectors
 
 __all__ = ["CausalGraph"]
 
@@ -33,6 +34,8 @@ class CausalGraph:
         n_actions: number of discrete actions, 0 for continuous actions.
         obs_shape: shape of one observation.
         action_names: optional labels of the discrete actions.
+        proj: ``[obs_dim, proj_dim, proj_seed]`` of the observation encoding
+            (:func:`~vacerl_rl.causal.steps.obs_projection`), ``[]`` when observations are raw.
 
     Examples:
         >>> g = CausalGraph.from_nodes(torch.eye(3), torch.eye(3)[:, :2], torch.tensor([0, 1, 0]),
@@ -54,10 +57,11 @@ class CausalGraph:
     n_actions: int
     obs_shape: list
     action_names: list
+    proj: list
 
     @classmethod
     def from_nodes(cls, steps, obs, actions, scores, adjacency, mode, n_actions, phi_sim=0.9, eta=None,
-                   obs_shape=None, action_names=None, attention_order=True) -> "CausalGraph":
+                   obs_shape=None, action_names=None, attention_order=True, proj=None) -> "CausalGraph":
         """Builds a graph and its tree (root = node 0)."""
         from vacerl_rl.causal.tree import causal_tree
 
@@ -68,7 +72,7 @@ class CausalGraph:
             adjacency=adjacency.bool(), depth=depth, eta=eta if eta is not None else torch.zeros(K, K),
             mode=mode, phi_sim=float(phi_sim), n_actions=int(n_actions or 0),
             obs_shape=[int(x) for x in (obs_shape or [obs.reshape(K, -1).shape[-1]])],
-            action_names=list(action_names or []),
+            action_names=list(action_names or []), proj=[int(x) for x in (proj or [])],
             batch_size=[],
         )
 
@@ -85,6 +89,20 @@ class CausalGraph:
     @property
     def num_edges(self) -> int:
         return int(self.adjacency.sum())
+
+    def encode(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Step vectors of raw ``(obs [N, ...], action [N])`` in the graph's space (encoded when the
+        graph was learned on encoded observations)."""
+        spec = self.proj_spec
+        proj = obs_projection(*spec) if spec else None
+        return step_vectors(obs, action, self.n_actions or None, proj)
+
+    @property
+    def proj_spec(self) -> list[int]:
+        """``[obs_dim, dim, seed]`` of the observation encoding, ``[]`` for raw observations."""
+        p = self.proj
+        p = p.tolist() if isinstance(p, torch.Tensor) else list(p)
+        return [int(x) for x in p]
 
     def match(self, steps: torch.Tensor) -> torch.Tensor:
         """The map I: node index of each step vector in ``steps`` ``[N, D]``, or -1."""
@@ -112,7 +130,7 @@ class CausalGraph:
             "adjacency": self.adjacency.int().tolist(), "depth": self.depth.tolist(),
             "eta": self.eta.tolist(), "mode": self.mode, "phi_sim": self.phi_sim,
             "n_actions": int(self.n_actions), "obs_shape": [int(x) for x in self.obs_shape],
-            "action_names": list(self.action_names),
+            "action_names": list(self.action_names), "proj": self.proj_spec,
         }
 
     def to_json(self) -> str:
@@ -132,7 +150,7 @@ class CausalGraph:
             depth=torch.tensor(d["depth"], dtype=torch.long).reshape(K),
             eta=torch.tensor(d["eta"], dtype=torch.float32).reshape(K, K), mode=d["mode"],
             phi_sim=float(d["phi_sim"]), n_actions=int(d["n_actions"]), obs_shape=list(d["obs_shape"]),
-            action_names=list(d.get("action_names", [])), batch_size=[],
+            action_names=list(d.get("action_names", [])), proj=list(d.get("proj", [])), batch_size=[],
         )
 
     @classmethod

@@ -12,16 +12,35 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["step_vectors", "similarity_matrix", "match", "greedy_group", "SIM_MODES"]
+__all__ = ["step_vectors", "obs_projection", "similarity_matrix", "match", "greedy_group", "SIM_MODES"]
 
 SIM_MODES = ("exact", "obs_cos", "step_cos")
 
 
-def step_vectors(obs: torch.Tensor, action: torch.Tensor, n_actions: int | None) -> torch.Tensor:
+_PROJ_CACHE: dict[tuple[int, int, int], torch.Tensor] = {}
+
+
+def obs_projection(obs_dim: int, dim: int, seed: int = 0) -> torch.Tensor:
+    """A fixed ``[obs_dim, dim]`` Gaussian projection (entries N(0, 1/dim)), the same for the same
+    arguments: the "encoded image" of a large observation (MiniHack pixels). Random projections
+    preserve inner products, so cosine similarity (``is_sim``) survives up to about
+    ``1/sqrt(dim)``."""
+    key = (int(obs_dim), int(dim), int(seed))
+    if key not in _PROJ_CACHE:
+        g = torch.Generator().manual_seed(int(seed))
+        _PROJ_CACHE[key] = torch.randn(obs_dim, dim, generator=g) / dim ** 0.5
+    return _PROJ_CACHE[key]
+
+
+def step_vectors(obs: torch.Tensor, action: torch.Tensor, n_actions: int | None,
+                 proj: torch.Tensor | None = None) -> torch.Tensor:
     """``concat(flatten(o), a)``: ``obs`` is ``[*B, *obs_shape]``, ``action`` ``[*B]`` (discrete,
-    one-hot encoded with ``n_actions``) or ``[*B, A]`` (continuous, ``n_actions=None``)."""
+    one-hot encoded with ``n_actions``) or ``[*B, A]`` (continuous, ``n_actions=None``); with
+    ``proj`` (:func:`obs_projection`) the flat observation is encoded as ``o @ proj`` first."""
     lead = action.shape if n_actions is not None else action.shape[:-1]
     o = obs.reshape(*lead, -1).float()
+    if proj is not None:
+        o = o @ proj
     if n_actions is not None:
         a = torch.nn.functional.one_hot(action.long().clamp_min(0), n_actions).to(o.dtype)
     else:

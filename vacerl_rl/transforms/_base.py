@@ -46,6 +46,15 @@ class IntrinsicRewardTransform(Transform):
         action_key: action of the step.
         out_key: where the bonus goes (under ``"next"``).
         add_to_reward: also add the bonus to ``("next", "reward")``.
+
+    Examples:
+        >>> class Constant(IntrinsicRewardTransform):
+        ...     def _bonus(self, obs, action):
+        ...         return torch.full((obs.shape[0],), 0.5)
+        >>> from vacerl_rl.envs import make_env
+        >>> td = make_env("FL-4x4", seed=0).append_transform(Constant()).rollout(3, break_when_any_done=False)
+        >>> td["next", "intrinsic_reward"].squeeze(-1).tolist()
+        [0.5, 0.5, 0.5]
     """
 
     def __init__(self, obs_key: str = "observation", action_key: str = "action",

@@ -6,7 +6,7 @@ from typing import Any
 
 import torch
 
-from vacerl_rl.causal.steps import match, step_vectors
+from vacerl_rl.causal.steps import match, obs_projection, step_vectors
 from vacerl_rl.transforms._base import IntrinsicRewardTransform, occurrence_rank
 
 __all__ = ["AttentionRewardTransform"]
@@ -38,9 +38,12 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
         self.table = torch.zeros(0, 0)
         self.scores = torch.zeros(0)
         self.counts = torch.zeros(0, dtype=torch.long)
+        self.proj: list = []
 
-    def update_table(self, steps: torch.Tensor, scores: torch.Tensor) -> None:
-        """New dictionary; entries that match an old one keep its visit count."""
+    def update_table(self, steps: torch.Tensor, scores: torch.Tensor, proj: list | None = None) -> None:
+        """New dictionary; entries that match an old one keep its visit count. ``proj`` is the
+        observation encoding the steps were made with (``CausalDiscovery.proj``)."""
+        self.proj = list(proj or [])
         counts = torch.zeros(steps.shape[0], dtype=torch.long)
         if self.table.shape[0] and steps.shape[0]:
             old = match(steps.float(), self.table, self.mode, self.phi_sim, self.n_actions)
@@ -51,7 +54,8 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
         n = obs.shape[0]
         if self.table.shape[0] == 0:
             return torch.zeros(n)
-        entry = match(step_vectors(obs, action, self.n_actions), self.table, self.mode, self.phi_sim,
+        proj = obs_projection(*self.proj) if self.proj else None
+        entry = match(step_vectors(obs, action, self.n_actions, proj), self.table, self.mode, self.phi_sim,
                       self.n_actions)
         hit = entry >= 0
         ids = entry[hit]
@@ -62,7 +66,9 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
         return bonus
 
     def get_extra_state(self) -> Any:
-        return {"table": self.table.clone(), "scores": self.scores.clone(), "counts": self.counts.clone()}
+        return {"table": self.table.clone(), "scores": self.scores.clone(), "counts": self.counts.clone(),
+                "proj": list(self.proj)}
 
     def set_extra_state(self, state: Any) -> None:
         self.table, self.scores, self.counts = state["table"], state["scores"], state["counts"]
+        self.proj = list(state.get("proj", []))

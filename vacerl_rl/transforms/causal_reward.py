@@ -8,7 +8,6 @@ from typing import Any
 import torch
 
 from vacerl_rl.causal.graph import CausalGraph
-from vacerl_rl.causal.steps import step_vectors
 from vacerl_rl.transforms._base import IntrinsicRewardTransform, occurrence_rank
 
 __all__ = ["CausalRewardTransform"]
@@ -83,7 +82,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         if self.graph is None or self.graph.num_nodes == 0:
             return torch.zeros(n)
         g = self.graph
-        steps = step_vectors(obs, action, g.n_actions or None)
+        steps = g.encode(obs, action)
         node = g.match(steps)
         hit = node >= 0
         ids = node[hit]
