@@ -109,6 +109,7 @@ class CausalConfig:
     min_support: int = 2
     attention_source: str = "decoder"
     scm_batch: int = 256
+    scm_struct_batch: int = 64
 
 
 @dataclass

@@ -196,6 +196,7 @@ class Runner:
             M=c.M, phi_sim=c.phi_sim, phi_causal=c.phi_causal, mode=mode, lr_tf=c.lr_tf, tf_epochs=c.tf_epochs,
             tf_batch=c.tf_batch, attention_source=c.attention_source, lr_delta=c.lr_delta, lr_eta=c.lr_eta,
             T=c.T, F_s=c.F_s, Q_s=c.Q_s, H=c.H, sparsity=c.sparsity, scm_batch=c.scm_batch,
+            scm_struct_batch=c.scm_struct_batch,
             attention_order=c.attention_order, early_stop_tol=c.early_stop_tol, warm_start=c.warm_start,
             min_support=c.min_support,
             action_names=ACTION_NAMES.get(self.spec.family, [])[: self.n_actions],

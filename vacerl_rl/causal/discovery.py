@@ -41,7 +41,8 @@ class CausalDiscoveryConfig:
         H: graphs per structural step.
         sparsity: λ of the sparsity term.
         scm_hidden: width of the functional MLP.
-        scm_batch: samples per SCM step.
+        scm_batch: samples per functional step.
+        scm_struct_batch: samples per structural step (each evaluated under H graphs).
         attention_order: Phase 3 keeps edges cause → effect with ``a_s(cause) >= a_s(effect)``.
         early_stop_tol: end the schedule when an alternation moves no σ(η) by more (0: never).
         warm_start: keep the StepTransformer's weights between rounds (default: re-train, as the
@@ -71,6 +72,7 @@ class CausalDiscoveryConfig:
     sparsity: float = 0.05
     scm_hidden: int = 512
     scm_batch: int = 256
+    scm_struct_batch: int = 64
     attention_order: bool = True
     early_stop_tol: float = 0.0
     warm_start: bool = False
@@ -222,7 +224,7 @@ class CausalDiscovery(TensorDictModuleBase):
             t0 = time.perf_counter()
             samples = build_samples(steps, node, K)
             learner = SCMLearner(K, Dm, cfg.lr_delta, cfg.lr_eta, cfg.H, cfg.sparsity, cfg.scm_hidden,
-                                 cfg.scm_batch, generator=gen)
+                                 cfg.scm_batch, cfg.scm_struct_batch, generator=gen)
             fit = learner.fit(samples, cfg.T, cfg.F_s, cfg.Q_s, cfg.early_stop_tol)
             adjacency = edges_from_eta(learner.eta, cfg.phi_causal)
             info["phase2_s"] = time.perf_counter() - t0

@@ -212,7 +212,7 @@ class CausalGraph:
                 x = (k + 0.5) / ncol
                 y = 1 - (d + 0.5) / nrow
                 pos[i] = (x, y)
-                image = len(self.obs_shape) == 3 and int(self.obs_shape[-1]) == 3
+                image = len(self.obs_shape) == 3 and int(self.obs_shape[-1]) == 3 and not self.proj_spec
                 ax = fig.add_axes([x - 0.35 / ncol, y - 0.3 / nrow, 0.7 / ncol, 0.6 / nrow])
                 side = int(round(self.obs[i].numel() ** 0.5))
                 if image:

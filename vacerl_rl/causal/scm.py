@@ -156,13 +156,16 @@ class SCMLearner:
         H: graphs sampled per structural step.
         sparsity: λ of the sparsity term.
         hidden: width of f_δ.
-        batch_size: samples per step (all when there are fewer).
+        batch_size: samples per functional step (all when there are fewer).
+        struct_batch_size: samples per structural step; each costs ``H`` evaluations of f_δ, so
+            this bounds the cost of a step when the buffer yields many samples.
         generator: torch RNG for graphs and mini-batches.
         noise_var: variance of the Gaussian likelihood behind ``w^(h)``; smaller is sharper.
     """
 
     def __init__(self, num_nodes: int, step_dim: int, lr_delta: float = 5e-3, lr_eta: float = 5e-3,
                  H: int = 20, sparsity: float = 0.05, hidden: int = 512, batch_size: int = 256,
+                 struct_batch_size: int = 64,
                  generator: torch.Generator | None = None, noise_var: float = 0.05) -> None:
         self.M, self.D = num_nodes, step_dim
         self.g = generator or torch.Generator().manual_seed(0)
@@ -173,13 +176,14 @@ class SCMLearner:
         self.beta, self.H, self.sparsity, self.batch_size = lr_eta, H, sparsity, batch_size
         self.offdiag = ~torch.eye(num_nodes, dtype=torch.bool)
         self.noise_var = noise_var
+        self.struct_batch_size = struct_batch_size
 
-    def _batch(self, s: SCMSamples) -> torch.Tensor:
+    def _batch(self, s: SCMSamples, size: int) -> torch.Tensor:
         n = len(s)
-        if n <= self.batch_size:
+        if n <= size:
             return torch.arange(n)
         probs = s.count / s.count.sum()
-        return torch.multinomial(probs, self.batch_size, replacement=True, generator=self.g)
+        return torch.multinomial(probs, size, replacement=True, generator=self.g)
 
     def _slots(self, s: SCMSamples, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         sid = s.slot_id[idx]
@@ -191,7 +195,7 @@ class SCMLearner:
         return torch.bernoulli(p.expand(k, self.M, self.M), generator=self.g)
 
     def functional_step(self, s: SCMSamples) -> float:
-        idx = self._batch(s)
+        idx = self._batch(s, self.batch_size)
         full = len(s) <= self.batch_size
         slots, target = self._slots(s, idx)
         G = self._sample_graphs(1)[0]
@@ -207,8 +211,8 @@ class SCMLearner:
 
     @torch.no_grad()
     def structural_step(self, s: SCMSamples) -> None:
-        idx = self._batch(s)
-        full = len(s) <= self.batch_size
+        idx = self._batch(s, self.struct_batch_size)
+        full = len(s) <= self.struct_batch_size
         slots, target = self._slots(s, idx)
         G = self._sample_graphs(self.H)  # [H, M, M]
         tn = s.target_node[idx]
