@@ -4,7 +4,7 @@ from vacerl_rl.causal.attention import StepTransformer
 from vacerl_rl.causal.discovery import CausalDiscovery, CausalDiscoveryConfig
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, SlotMLP, build_samples, edges_from_eta
-from vacerl_rl.causal.steps import greedy_group, match, step_vectors
+from vacerl_rl.causal.steps import NodeIndex, greedy_group, match, obs_projection, step_vectors
 from vacerl_rl.causal.synthetic import synthetic_episodes
 from vacerl_rl.causal.tree import causal_tree
 
@@ -12,6 +12,7 @@ __all__ = [
     "CausalDiscovery",
     "CausalDiscoveryConfig",
     "CausalGraph",
+    "NodeIndex",
     "SCMLearner",
     "SlotMLP",
     "StepTransformer",
@@ -20,6 +21,7 @@ __all__ = [
     "edges_from_eta",
     "greedy_group",
     "match",
+    "obs_projection",
     "step_vectors",
     "synthetic_episodes",
 ]

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["step_vectors", "obs_projection", "similarity_matrix", "match", "greedy_group", "SIM_MODES"]
+__all__ = ["step_vectors", "obs_projection", "similarity_matrix", "NodeIndex", "match", "greedy_group",
+           "SIM_MODES"]
 
 SIM_MODES = ("exact", "obs_cos", "step_cos")
 
@@ -69,6 +70,53 @@ def similarity_matrix(steps: torch.Tensor, nodes: torch.Tensor, mode: str, phi_s
     if mode == "step_cos":
         return _cos(steps, nodes) > phi_sim
     raise ValueError(f"Unknown similarity mode {mode!r}; valid: {', '.join(SIM_MODES)}")
+
+
+class NodeIndex:
+    """:func:`similarity_matrix` against fixed nodes, with the nodes' side precomputed (norms,
+    actions): the per-step path of the reward transforms.
+
+    Examples:
+        >>> idx = NodeIndex(torch.eye(3), "exact", 0.9, None)
+        >>> idx.match(torch.tensor([[0., 1., 0.], [1., 1., 0.]])).tolist()
+        [1, -1]
+    """
+
+    def __init__(self, nodes: torch.Tensor, mode: str, phi_sim: float, n_actions: int | None) -> None:
+        if mode not in SIM_MODES:
+            raise ValueError(f"Unknown similarity mode {mode!r}; valid: {', '.join(SIM_MODES)}")
+        self.nodes, self.mode, self.phi, self.n_actions = nodes.float(), mode, float(phi_sim), n_actions
+        self.num_nodes = int(nodes.shape[0])
+        if mode == "exact":
+            self._sq = (self.nodes * self.nodes).sum(-1)
+            self._tol = 1e-6 * max(1.0, float(nodes.shape[-1]))
+        elif mode == "obs_cos":
+            if n_actions is None:
+                raise ValueError("mode 'obs_cos' needs n_actions (a discrete action space)")
+            o = self.nodes[:, :-n_actions]
+            self._on = (o / o.norm(dim=-1, keepdim=True).clamp_min(1e-8)).T.contiguous()
+            self._act = self.nodes[:, -n_actions:].argmax(-1)
+        else:
+            self._on = (self.nodes / self.nodes.norm(dim=-1, keepdim=True).clamp_min(1e-8)).T.contiguous()
+
+    def sim(self, steps: torch.Tensor) -> torch.Tensor:
+        """Boolean ``[N, K]``, as :func:`similarity_matrix`."""
+        if self.mode == "exact":
+            d2 = (steps * steps).sum(-1, keepdim=True) + self._sq - 2 * steps @ self.nodes.T
+            return d2 <= self._tol
+        if self.mode == "obs_cos":
+            o = steps[:, :-self.n_actions]
+            cos = (o @ self._on) / o.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+            return (cos > self.phi) & (steps[:, -self.n_actions:].argmax(-1, keepdim=True) == self._act)
+        cos = (steps @ self._on) / steps.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+        return cos > self.phi
+
+    def match(self, steps: torch.Tensor) -> torch.Tensor:
+        """Node of each step (the first similar one: the highest score), or -1."""
+        if self.num_nodes == 0:
+            return torch.full(steps.shape[:1], -1, dtype=torch.long)
+        sim = self.sim(steps)
+        return torch.where(sim.any(-1), sim.to(torch.uint8).argmax(-1), -1)
 
 
 def match(steps: torch.Tensor, nodes: torch.Tensor, mode: str, phi_sim: float, n_actions: int | None,

@@ -6,7 +6,7 @@ from typing import Any
 
 import torch
 
-from vacerl_rl.causal.steps import match, obs_projection, step_vectors
+from vacerl_rl.causal.steps import NodeIndex, match, obs_projection, step_vectors
 from vacerl_rl.transforms._base import IntrinsicRewardTransform, occurrence_rank
 
 __all__ = ["AttentionRewardTransform"]
@@ -49,14 +49,14 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
             old = match(steps.float(), self.table, self.mode, self.phi_sim, self.n_actions)
             counts = torch.where(old >= 0, self.counts[old.clamp_min(0)], counts)
         self.table, self.scores, self.counts = steps.float(), scores.float(), counts
+        self._index = NodeIndex(self.table, self.mode, self.phi_sim, self.n_actions)
 
     def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         n = obs.shape[0]
         if self.table.shape[0] == 0:
             return torch.zeros(n)
         proj = obs_projection(*self.proj) if self.proj else None
-        entry = match(step_vectors(obs, action, self.n_actions, proj), self.table, self.mode, self.phi_sim,
-                      self.n_actions)
+        entry = self._index.match(step_vectors(obs, action, self.n_actions, proj).reshape(n, -1))
         hit = entry >= 0
         ids = entry[hit]
         visits = self.counts[ids] + occurrence_rank(ids)
@@ -71,4 +71,5 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
 
     def set_extra_state(self, state: Any) -> None:
         self.table, self.scores, self.counts = state["table"], state["scores"], state["counts"]
+        self._index = NodeIndex(self.table, self.mode, self.phi_sim, self.n_actions)
         self.proj = list(state.get("proj", []))

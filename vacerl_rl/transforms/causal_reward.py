@@ -8,6 +8,7 @@ from typing import Any
 import torch
 
 from vacerl_rl.causal.graph import CausalGraph
+from vacerl_rl.causal.steps import NodeIndex, obs_projection, step_vectors
 from vacerl_rl.transforms._base import IntrinsicRewardTransform, occurrence_rank
 
 __all__ = ["CausalRewardTransform"]
@@ -66,6 +67,11 @@ class CausalRewardTransform(IntrinsicRewardTransform):
             old = self.graph.match(graph.steps)
             counts = torch.where(old >= 0, self.counts[old.clamp_min(0)], counts)
         self.graph, self.counts = graph, counts
+        # plain tensors for the per-step path (a tensorclass attribute costs tens of µs)
+        spec = graph.proj_spec
+        self._n_actions = int(graph.n_actions) or None
+        self._index = NodeIndex(graph.steps, graph.mode, graph.phi_sim, self._n_actions)
+        self._proj = obs_projection(*spec) if spec else None
         depth = graph.depth
         h = max(graph.height, 1)
         r0 = self.alpha * self.r_goal / h
@@ -81,13 +87,18 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         n = obs.shape[0]
         if self.graph is None or self.graph.num_nodes == 0:
             return torch.zeros(n)
-        g = self.graph
-        steps = g.encode(obs, action)
-        node = g.match(steps)
-        hit = node >= 0
-        ids = node[hit]
+        steps = step_vectors(obs, action, self._n_actions, self._proj)
+        sim = self._index.sim(steps.reshape(n, -1))
+        hit = sim.any(-1)
+        if n == 1:  # one env step: no sort, no scatter
+            if not bool(hit[0]):
+                return torch.zeros(1)
+            k = int(sim[0].to(torch.uint8).argmax())
+            self.counts[k] += 1
+            return (self.scale * self._node_reward[k] / float(self.counts[k]) ** 0.5).reshape(1)
+        ids = sim.to(torch.uint8).argmax(-1)[hit]  # the first similar node: the highest score
         visits = self.counts[ids] + occurrence_rank(ids)
-        self.counts += torch.bincount(ids, minlength=g.num_nodes)
+        self.counts += torch.bincount(ids, minlength=self.counts.numel())
         bonus = torch.zeros(n)
         bonus[hit] = self.scale * self._node_reward[ids] / visits.float().sqrt()
         return bonus
