@@ -32,7 +32,7 @@ def _base(method):
             "causal.rebuild_every=512", "eval.episodes=5", "eval.every=768", "logger.progress=false", *TINY_CAUSAL]
 
 
-@pytest.mark.parametrize("method", ["vacerl", "rnd", "count", "cai"])
+@pytest.mark.parametrize("method", ["vacerl", "attention", "rnd", "count", "cai"])
 def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method):
     full = Runner(_cfg(_base(method)), tmp_path / "full")
     full_summary = full.train()

@@ -392,8 +392,8 @@ class Runner:
         if self.buffer is not None:
             self.buffer.load_checkpoint_state(state["buffer"])
             self.discovery.round = state["discovery_round"]
-            if self.rounds and self.transform.graph is not None:
-                self.discovery.graph = self.transform.graph if self.method == "vacerl" else None
+            if self.method == "vacerl" and self.transform.graph is not None:
+                self.discovery.graph = self.transform.graph  # for the tree printed at the end
         if state["cai_window"] is not None:
             self.cai_window.extend(state["cai_window"])
         _unpickle_envs(self.env, state["train_envs"])
