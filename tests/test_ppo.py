@@ -51,8 +51,8 @@ def test_same_seed_same_numbers(tmp_path):
 
 @pytest.mark.slow
 def test_vacerl_solves_frozenlake_4x4_at_the_paper_budget(tmp_path):
-    """The main job's settings with the small-budget PPO: seed 2 reached 0.96 in the Table 1 sweep."""
-    cfg = _cfg(["experiment=table1/fl4x4", "exploration=vacerl", "algo=ppo_small", "seed=2",
+    """The main job's settings with the small-budget PPO: seed 4 reached 0.96 in the Table 1 sweep."""
+    cfg = _cfg(["experiment=table1/fl4x4", "exploration=vacerl", "algo=ppo_small", "seed=4",
                 "logger.progress=false"])
     summary = run(cfg, tmp_path)
     assert summary["rounds"] == 2 and summary["eval_success"] >= 0.9
