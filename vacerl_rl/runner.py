@@ -27,6 +27,7 @@ import os
 import pickle
 import random
 import signal
+import threading
 import time
 from functools import partial
 from pathlib import Path
@@ -447,7 +448,9 @@ class Runner:
             from tqdm.auto import tqdm
 
             bar = tqdm(total=total, initial=self.frames, desc=f"{cfg.task.id}/{self.method}", unit="f", leave=False)
-        old_handlers = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        old_handlers = {}
+        if threading.current_thread() is threading.main_thread():  # signals reach the main thread only
+            old_handlers = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         stop_after = cfg.stop_after_frames
         last = self.metrics[-1] if self.metrics else {}
         interrupted = False
