@@ -21,6 +21,7 @@ collector's state and carried tensordict, the gym envs themselves (pickled) and 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import logging
 import os
@@ -190,18 +191,18 @@ class Runner:
         fns = [partial(self._make_env, seed + i) for i in range(n)]
         return TransformedEnv(SerialEnv(n, fns))
 
+    @property
+    def sim_mode(self) -> str:
+        """``causal.mode``, or the DESIGN default: ``exact`` for FrozenLake, ``obs_cos`` otherwise."""
+        return self.cfg.causal.mode or ("exact" if self.spec.family == "frozenlake" else "obs_cos")
+
     def _discovery_cfg(self) -> CausalDiscoveryConfig:
-        c = self.cfg.causal
-        mode = c.mode or ("exact" if self.spec.family == "frozenlake" else "obs_cos")
-        return CausalDiscoveryConfig(
-            M=c.M, phi_sim=c.phi_sim, phi_causal=c.phi_causal, mode=mode, lr_tf=c.lr_tf, tf_epochs=c.tf_epochs,
-            tf_batch=c.tf_batch, attention_source=c.attention_source, lr_delta=c.lr_delta, lr_eta=c.lr_eta,
-            T=c.T, F_s=c.F_s, Q_s=c.Q_s, H=c.H, sparsity=c.sparsity, scm_batch=c.scm_batch,
-            scm_struct_batch=c.scm_struct_batch,
-            attention_order=c.attention_order, early_stop_tol=c.early_stop_tol, warm_start=c.warm_start,
-            min_support=c.min_support,
-            action_names=ACTION_NAMES.get(self.spec.family, [])[: self.n_actions],
-        )
+        """The ``causal`` group's keys that the stage's own config has, plus the task-derived ones."""
+        c = OmegaConf.to_container(self.cfg.causal)
+        keys = {f.name for f in dataclasses.fields(CausalDiscoveryConfig)}
+        return CausalDiscoveryConfig(**{k: v for k, v in c.items() if k in keys and k != "mode"},
+                                     mode=self.sim_mode,
+                                     action_names=ACTION_NAMES.get(self.spec.family, [])[: self.n_actions])
 
     def _make_exploration(self):
         e, c = self.cfg.exploration, self.cfg.causal
@@ -212,8 +213,7 @@ class Runner:
         if self.method == "count":
             return SimHashCountTransform(k=e.simhash_k, alpha=e.alpha, n_actions=self.n_actions, seed=int(self.cfg.seed))
         if self.method == "attention":
-            mode = c.mode or ("exact" if self.spec.family == "frozenlake" else "obs_cos")
-            return AttentionRewardTransform(alpha=e.alpha, mode=mode, phi_sim=c.phi_sim, n_actions=self.n_actions)
+            return AttentionRewardTransform(alpha=e.alpha, mode=self.sim_mode, phi_sim=c.phi_sim, n_actions=self.n_actions)
         if self.method == "cai":
             obs_dim = int(torch.Size(self.obs_shape).numel())
             return CAIRewardTransform(obs_dim, self.n_actions, alpha=e.alpha, hidden=e.cai_hidden)

@@ -49,27 +49,10 @@ def step_vectors(obs: torch.Tensor, action: torch.Tensor, n_actions: int | None,
     return torch.cat([o, a], dim=-1)
 
 
-def _cos(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    xn = x / x.norm(dim=-1, keepdim=True).clamp_min(1e-8)
-    yn = y / y.norm(dim=-1, keepdim=True).clamp_min(1e-8)
-    return xn @ yn.T
-
-
 def similarity_matrix(steps: torch.Tensor, nodes: torch.Tensor, mode: str, phi_sim: float,
                       n_actions: int | None) -> torch.Tensor:
-    """Boolean ``[N, K]``: ``is_sim(steps[n], nodes[k])``."""
-    if mode == "exact":
-        d2 = (steps * steps).sum(-1, keepdim=True) + (nodes * nodes).sum(-1) - 2 * steps @ nodes.T
-        return d2 <= 1e-6 * max(1.0, float(steps.shape[-1]))
-    if mode == "obs_cos":
-        if n_actions is None:
-            raise ValueError("mode 'obs_cos' needs n_actions (a discrete action space)")
-        so, sa = steps[..., :-n_actions], steps[..., -n_actions:].argmax(-1)
-        no, na = nodes[..., :-n_actions], nodes[..., -n_actions:].argmax(-1)
-        return (_cos(so, no) > phi_sim) & (sa[:, None] == na[None, :])
-    if mode == "step_cos":
-        return _cos(steps, nodes) > phi_sim
-    raise ValueError(f"Unknown similarity mode {mode!r}; valid: {', '.join(SIM_MODES)}")
+    """Boolean ``[N, K]``: ``is_sim(steps[n], nodes[k])`` (see :class:`NodeIndex`)."""
+    return NodeIndex(nodes, mode, phi_sim, n_actions).sim(steps)
 
 
 class NodeIndex:
