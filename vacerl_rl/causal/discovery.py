@@ -183,8 +183,8 @@ class CausalDiscovery(TensorDictModuleBase):
             raise ValueError(f"episode {int((lengths == 0).nonzero()[0])} has no real step (mask all False)")
         info = {"round": self.round, "episodes": int(steps.shape[0])}
         # Adam's second moments and the MLP's weights drift into denormal floats over thousands of
-        # small steps, which made a functional step 2.7x slower on x86; flushing them is exact
-        # enough (they are below 1e-38) and keeps every step at full speed.
+        # small steps, which slows every later step on x86 (bench_discovery case a: 47.7 s -> 28.5 s);
+        # flushing them is exact enough (they are below 1e-38) and keeps every step at full speed.
         flushed = torch.set_flush_denormal(True)
         try:
             self._discover(episodes, steps, mask, lengths, info)
