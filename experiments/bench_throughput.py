@@ -1,7 +1,13 @@
 """Frames per second: (a) raw env with random actions, (b) this project's PPO loop, (c) SB3 PPO.
 
 Same hyperparameters for (b) and (c) (SB3 defaults, entropy 0.001; batch of 2048 frames, 10 epochs
-of minibatches of 64), one torch thread per process. Prints (b)/(a) and (b)/(c) per task.
+of minibatches of 64) and the same networks: SB3 gets this project's observation encoder as its
+features extractor (the MiniGrid CNN on MG-2; a flatten on FL-4x4, as its MlpPolicy), with separate
+actor and critic encoders and two tanh layers of 64. One torch thread. For each ``num_envs`` N,
+(b) steps N envs in one vectorised env with ``n_steps = 2048 / N``, and (c) is timed both at its
+default (one env, n_steps 2048, the paper's backbone) and with N envs in a ``DummyVecEnv`` at the
+same n_steps. Every configuration runs ``--reps`` times, interleaved; the medians are printed
+with (b)/(a) and (b)/(c).
 
 ``--transform`` instead measures the cost of VACERL's reward between discovery rounds: the PPO
 loop with a :class:`CausalRewardTransform` of ``M`` nodes (real steps of the task, a random tree)
@@ -22,8 +28,9 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 
+from vacerl_rl.algos.ppo import ObsEncoder
 from vacerl_rl.causal import CausalGraph, step_vectors
-from vacerl_rl.envs import make_env, make_gym_env
+from vacerl_rl.envs import TASKS, make_env, make_gym_env
 from vacerl_rl.runner import Runner
 from vacerl_rl.train import CONF_DIR, run
 from vacerl_rl.transforms import CausalRewardTransform
@@ -91,11 +98,25 @@ def transform_ratio(task: str, frames: int, M: int) -> tuple[float, float, int]:
     return (out[0] + out[2]) / 2, (out[1] + out[3]) / 2, int((graph.depth >= 1).sum())
 
 
-def sb3_fps(task: str, frames: int) -> float:
+def sb3_fps(task: str, frames: int, num_envs: int = 1) -> float:
     from stable_baselines3 import PPO
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
-    env = make_gym_env(task)
-    model = PPO("MlpPolicy", env, ent_coef=0.001, seed=0, device="cpu", verbose=0)
+    class Encoder(BaseFeaturesExtractor):
+        def __init__(self, observation_space, kind: str) -> None:
+            enc = ObsEncoder(kind, observation_space.shape)
+            super().__init__(observation_space, enc.out_dim)
+            self.enc = enc
+
+        def forward(self, obs: torch.Tensor) -> torch.Tensor:
+            return self.enc(obs)
+
+    env = DummyVecEnv([lambda: make_gym_env(task)] * num_envs)
+    policy_kwargs = dict(features_extractor_class=Encoder, features_extractor_kwargs=dict(kind=TASKS[task].obs_kind),
+                         share_features_extractor=False, net_arch=dict(pi=[64, 64], vf=[64, 64]))
+    model = PPO("MlpPolicy", env, n_steps=2048 // num_envs, ent_coef=0.001, seed=0, device="cpu", verbose=0,
+                policy_kwargs=policy_kwargs)
     t0 = time.perf_counter()
     model.learn(total_timesteps=frames)
     return frames / (time.perf_counter() - t0)
@@ -105,7 +126,8 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--frames", type=int, default=8192)
     p.add_argument("--tasks", nargs="+", default=["FL-4x4", "MG-2"])
-    p.add_argument("--num-envs", type=int, nargs="+", default=[1, 8])
+    p.add_argument("--num-envs", type=int, nargs="+", default=[1, 16])
+    p.add_argument("--reps", type=int, default=3, help="interleaved repetitions (medians are printed)")
     p.add_argument("--transform", action="store_true", help="measure CausalRewardTransform's cost")
     p.add_argument("--M", type=int, nargs="+", default=None, help="nodes per task (default FL 8, MG 70)")
     args = p.parse_args()
@@ -118,15 +140,20 @@ def main() -> None:
             log.info("%-8s M=%d (%d in the tree)  PPO %6.0f f/s  PPO+CausalRewardTransform %6.0f f/s  ratio %.3f",
                      task, M, in_tree, plain, with_t, with_t / plain)
         return
-    rows = []
     for task in args.tasks:
         a = raw_env_fps(task, 20000)
-        c = sb3_fps(task, args.frames)
+        runs: dict[tuple[str, int], list[float]] = {}
+        for _ in range(args.reps):  # interleaved, so machine noise hits every configuration alike
+            for n in args.num_envs:
+                runs.setdefault(("ours", n), []).append(ours_fps(task, args.frames, n))
+                runs.setdefault(("sb3", n), []).append(sb3_fps(task, args.frames, n))
+        med = {k: float(np.median(v)) for k, v in runs.items()}
+        c1 = med[("sb3", 1)] if ("sb3", 1) in med else sb3_fps(task, args.frames, 1)
         for n in args.num_envs:
-            b = ours_fps(task, args.frames, n)
-            rows.append((task, n, a, b, c))
-            log.info("%-8s num_envs=%d  raw %8.0f f/s  ours %6.0f f/s  sb3 %6.0f f/s  ours/raw %.3f  ours/sb3 %.2f",
-                     task, n, a, b, c, b / a, b / c)
+            b, cn = med[("ours", n)], med[("sb3", n)]
+            log.info("%-8s num_envs=%-2d raw %7.0f f/s  ours %5.0f f/s  sb3(1 env) %5.0f f/s  sb3(%d envs) %5.0f f/s  "
+                     "ours/raw %.3f  ours/sb3(1 env) %.2f  ours/sb3(%d envs) %.2f",
+                     task, n, a, b, c1, n, cn, b / a, b / c1, n, b / cn)
 
 
 if __name__ == "__main__":

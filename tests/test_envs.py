@@ -171,3 +171,45 @@ def _layout(task, seed):
     env = make_env(task, seed=seed)
     env.reset()
     return _unwrapped(env).grid.encode().tobytes()
+
+
+@pytest.mark.parametrize("task", ["FL-4x4", "MG-2", "MH-1"])
+def test_vectorised_env_replays_the_single_envs(task):
+    """``num_envs=N``: one batched env whose env i is ``make_env(task, seed=seed + i)``, step for step,
+    with torchrl's partial resets (a finished env restarts; the others carry on)."""
+    n, T = 3, 120
+    check_env_specs(make_env(task, seed=5, num_envs=n, max_steps=40))
+    venv = make_env(task, seed=5, num_envs=n, max_steps=40)
+    assert venv.batch_size == torch.Size([n])
+    assert venv.observation_spec["success"].shape == (n,)
+    g = torch.Generator().manual_seed(0)
+    actions = torch.randint(int(venv.action_spec.space.n), (T, n), generator=g)
+    td = venv.reset()
+    out = []
+    for t in range(T):
+        td["action"] = actions[t]
+        step, td = venv.step_and_maybe_reset(td)
+        out.append(step.clone())
+    vec = torch.stack(out, 1)  # [n, T]
+    for i in range(n):
+        env = make_env(task, seed=5 + i, max_steps=40)
+        td = env.reset()
+        for t in range(T):
+            td["action"] = actions[t, i]
+            step, td = env.step_and_maybe_reset(td)
+            assert torch.equal(step["observation"], vec[i, t]["observation"]), (i, t)
+            for key in ["reward", "done", "success", "step_count"]:
+                assert torch.equal(step["next", key], vec[i, t]["next", key]), (key, i, t)
+    assert bool(vec["next", "done"].any())  # the comparison crossed at least one reset
+
+
+def test_vectorised_env_flags_success_in_the_right_env():
+    venv = make_env("FL-4x4", seed=0, num_envs=2)
+    td = venv.reset()
+    for t, a in enumerate(FROZENLAKE_4X4_SOLUTION):
+        td["action"] = torch.tensor([a, 0])  # env 0 solves the lake, env 1 walks into the left wall
+        td = venv.step(td)
+        assert td["next", "success"].tolist() == [t == len(FROZENLAKE_4X4_SOLUTION) - 1, False]
+        td = td["next"]
+    with pytest.raises(ValueError, match="num_envs must be >= 1, got 0"):
+        make_env("FL-4x4", num_envs=0)

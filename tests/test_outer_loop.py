@@ -32,14 +32,19 @@ def _base(method):
             "causal.rebuild_every=512", "eval.episodes=5", "eval.every=768", "logger.progress=false", *TINY_CAUSAL]
 
 
-@pytest.mark.parametrize("method", ["vacerl", "attention", "rnd", "count", "cai"])
-def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method):
-    full = Runner(_cfg(_base(method)), tmp_path / "full")
+VEC = ["algo.num_envs=4", "algo.n_steps=64"]  # 4 envs in one vectorised env, 256 frames a batch
+
+
+@pytest.mark.parametrize("method,extra", [("vacerl", []), ("attention", []), ("rnd", []), ("count", []),
+                                          ("cai", []), ("vacerl", VEC)],
+                         ids=["vacerl", "attention", "rnd", "count", "cai", "vacerl-4envs"])
+def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method, extra):
+    full = Runner(_cfg(_base(method) + extra), tmp_path / "full")
     full_summary = full.train()
-    part = run(_cfg(_base(method) + ["stop_after_frames=1024"]), tmp_path / "part")
+    part = run(_cfg(_base(method) + extra + ["stop_after_frames=1024"]), tmp_path / "part")
     assert part["interrupted"] and part["frames"] == 1024
     assert (tmp_path / "part" / "checkpoint.pt").exists()
-    resumed = Runner(_cfg(_base(method) + [f"resume={tmp_path / 'part'}"]), tmp_path / "part")
+    resumed = Runner(_cfg(_base(method) + extra + [f"resume={tmp_path / 'part'}"]), tmp_path / "part")
     summary = resumed.train(resume=True)
     for key in ("eval_return", "eval_success", "frames", "rounds"):
         assert summary[key] == full_summary[key], key

@@ -30,7 +30,6 @@ import random
 import signal
 import threading
 import time
-from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -178,18 +177,15 @@ class Runner:
         self._signal = None
 
     # ------------------------------------------------------------------ building blocks
-    def _make_env(self, seed: int) -> EnvBase:
+    def _make_env(self, seed: int, num_envs: int = 1) -> EnvBase:
         t = self.cfg.task
         return make_env(t.id, seed=seed, noisy_tv=t.noisy_tv, minihack_obs_key=t.minihack_obs_key,
-                        downsample=t.downsample, max_steps=t.max_steps, device=self.cfg.device)
+                        downsample=t.downsample, max_steps=t.max_steps, device=self.cfg.device,
+                        num_envs=num_envs)
 
     def _make_train_env(self) -> EnvBase:
-        n = int(self.ppo_cfg.num_envs)
-        seed = int(self.cfg.seed)
-        if n == 1:
-            return TransformedEnv(self._make_env(seed))
-        fns = [partial(self._make_env, seed + i) for i in range(n)]
-        return TransformedEnv(SerialEnv(n, fns))
+        # algo.num_envs > 1: one vectorised gym env behind one GymWrapper (env i seeded seed + i)
+        return self._make_env(int(self.cfg.seed), int(self.ppo_cfg.num_envs))
 
     @property
     def sim_mode(self) -> str:

@@ -182,9 +182,11 @@ class PPOUpdater:
             actor, critic, clip_epsilon=cfg.clip_range, entropy_coeff=cfg.ent_coef,
             critic_coeff=cfg.vf_coef, loss_critic_type="l2",
             normalize_advantage=cfg.normalize_advantage,
+            functional=False,  # the modules themselves, not a swapped-in copy of their parameters per call
         )
         self._params = list(self.loss.parameters())
-        self.optimizer = torch.optim.Adam(self._params, lr=cfg.lr, eps=1e-5)
+        # foreach: one kernel per op over all parameters; the same numbers as the per-tensor loop
+        self.optimizer = torch.optim.Adam(self._params, lr=cfg.lr, eps=1e-5, foreach=True)
         self.generator = generator
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:

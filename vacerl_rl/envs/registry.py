@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import gymnasium as gym
 import torch
@@ -93,6 +94,11 @@ class _SelectKey(gym.ObservationWrapper):
     def observation(self, observation):
         return observation[self.key]
 
+    def reset(self, *, seed=None, options=None):
+        # a vector env with auto-reset disabled passes ``options={}`` to the envs it resets; NLE reads
+        # ``options["wizkit_items"]`` from any options dict it gets
+        return super().reset(seed=seed, options=options or None)
+
 
 def _minigrid_base(spec: TaskSpec) -> gym.Env:
     from minigrid.wrappers import ImgObsWrapper
@@ -174,6 +180,7 @@ def make_env(
     downsample: int = 4,
     max_steps: int | None = None,
     transforms: list | None = None,
+    num_envs: int = 1,
 ) -> TransformedEnv:
     """Returns the TorchRL env of a task id.
 
@@ -192,6 +199,10 @@ def make_env(
         max_steps: override the episode length.
         transforms: extra torchrl transforms appended after the standard ones (an exploration
             reward transform, for instance).
+        num_envs: with more than one, a batched env of batch size ``[num_envs]``: one gymnasium
+            ``SyncVectorEnv`` (auto-reset disabled, so torchrl resets finished envs itself) behind
+            one ``GymWrapper``, stepped with a single tensordict per step. Env ``i`` is seeded
+            with ``seed + i``, so it replays ``make_env(task, seed=seed + i)``.
 
     Examples:
         >>> from vacerl_rl.envs import make_env
@@ -200,12 +211,18 @@ def make_env(
         torch.Size([16])
     """
     spec = _task(task)
-    genv = make_gym_env(
-        task, noisy_tv=noisy_tv, minihack_obs_key=minihack_obs_key, downsample=downsample, max_steps=max_steps
-    )
+    if num_envs < 1:
+        raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+    make = partial(make_gym_env, task, noisy_tv=noisy_tv, minihack_obs_key=minihack_obs_key,
+                   downsample=downsample, max_steps=max_steps)
+    if num_envs == 1:
+        genv, batch = make(), ()
+    else:
+        genv = gym.vector.SyncVectorEnv([make] * num_envs, autoreset_mode=gym.vector.AutoresetMode.DISABLED)
+        batch = (num_envs,)
     base = GymWrapper(genv, categorical_action_encoding=True, device=device)
     reader = default_info_dict_reader(
-        ["success"], spec=Composite(success=Categorical(2, shape=(), dtype=torch.bool), shape=())
+        ["success"], spec=Composite(success=Categorical(2, shape=batch, dtype=torch.bool), shape=batch)
     )
     base.set_info_dict_reader(reader)
     tlist = []

@@ -132,14 +132,14 @@ class SuccessInfo(gym.Wrapper):
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         info = dict(info)
-        info["success"] = np.bool_(False)
+        info["success"] = np.array(False)
         return obs, info
 
     def step(self, action: Any):
         obs, reward, terminated, truncated, info = self.env.step(action)
         info = dict(info)
         if self.goal_conditioned:
-            info["success"] = np.bool_(info.get("is_success", 0.0) > 0.5)
+            info["success"] = np.array(info.get("is_success", 0.0) > 0.5)
         else:
-            info["success"] = np.bool_(terminated and reward > 0)
+            info["success"] = np.array(bool(terminated and reward > 0))
         return obs, reward, terminated, truncated, info
