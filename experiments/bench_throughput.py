@@ -98,7 +98,8 @@ def transform_ratio(task: str, frames: int, M: int) -> tuple[float, float, int]:
     return (out[0] + out[2]) / 2, (out[1] + out[3]) / 2, int((graph.depth >= 1).sum())
 
 
-def sb3_fps(task: str, frames: int, num_envs: int = 1) -> float:
+def sb3_model(task: str, num_envs: int = 1):
+    """SB3's PPO with this project's networks on ``num_envs`` envs (n_steps ``2048 / num_envs``)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -115,8 +116,12 @@ def sb3_fps(task: str, frames: int, num_envs: int = 1) -> float:
     env = DummyVecEnv([lambda: make_gym_env(task)] * num_envs)
     policy_kwargs = dict(features_extractor_class=Encoder, features_extractor_kwargs=dict(kind=TASKS[task].obs_kind),
                          share_features_extractor=False, net_arch=dict(pi=[64, 64], vf=[64, 64]))
-    model = PPO("MlpPolicy", env, n_steps=2048 // num_envs, ent_coef=0.001, seed=0, device="cpu", verbose=0,
-                policy_kwargs=policy_kwargs)
+    return PPO("MlpPolicy", env, n_steps=2048 // num_envs, ent_coef=0.001, seed=0, device="cpu", verbose=0,
+               policy_kwargs=policy_kwargs)
+
+
+def sb3_fps(task: str, frames: int, num_envs: int = 1) -> float:
+    model = sb3_model(task, num_envs)
     t0 = time.perf_counter()
     model.learn(total_timesteps=frames)
     return frames / (time.perf_counter() - t0)

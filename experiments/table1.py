@@ -30,8 +30,10 @@ PAPER = {  # Table 1 of the paper, ×100, mean ± std over 3 runs: PPO, Count, R
     "FL-4x4": ["66 ± 47", "33 ± 57", "48 ± 50", "32 ± 56", "0 ± 0", "97 ± 4"],
     "FL-8x8": ["66 ± 58", "0 ± 0", "66 ± 57", "59 ± 53", "0 ± 0", "96 ± 4"],
     "MH-1": ["66 ± 57", "99 ± 0", "88 ± 20", "66 ± 57", "33 ± 57", "99 ± 0"],
+    "MG-1": ["82 ± 2", "85 ± 12", "85 ± 12", "98 ± 2", "66 ± 57", "94 ± 1"],
+    "MG-2": ["9 ± 13", "94 ± 4", "20 ± 16", "48 ± 43", "59 ± 51", "90 ± 14"],
 }
-ROWS = {"fl4x4": "FL-4x4", "fl8x8": "FL-8x8", "mh1": "MH-1"}
+ROWS = {"fl4x4": "FL-4x4", "fl8x8": "FL-8x8", "mh1": "MH-1", "mg1": "MG-1", "mg2": "MG-2"}
 
 
 def run(args) -> None:
@@ -52,7 +54,8 @@ def table(args) -> None:
         method = s["exploration"]
         if method == "vacerl" and float(cfg.causal.get("bonus_scale", 1.0)) != 1.0:
             method = f"vacerl×{float(cfg.causal.bonus_scale):g}"
-        runs[(s["task"], s["n_steps"], method)].append((s["seed"], 100 * s["eval_return"]))
+        setting = f"n_steps {s['n_steps']}" + (f" × {s['num_envs']} envs" if s.get("num_envs", 1) > 1 else "")
+        runs[(s["task"], setting, method)].append((s["seed"], 100 * s["eval_return"]))
     methods = METHODS + sorted({k[2] for k in runs if k[2] not in METHODS})
     lines = ["# Table 1 rows: final evaluation return ×100 (50 episodes), mean ± std over seeds", "",
              "Command: `python experiments/table1.py run --row <row> --seeds 0 1 2 3 4` then "
@@ -65,17 +68,17 @@ def table(args) -> None:
         if task in PAPER:
             lines.append(f"| {task} | paper (SB3 PPO) | 3 | " + " | ".join(PAPER[task]) + " |"
                          + " |" * (len(methods) - len(METHODS)))
-        for n_steps in sorted({k[1] for k in runs if k[0] == task}, reverse=True):
+        for setting in sorted({k[1] for k in runs if k[0] == task}, key=lambda x: int(x.split()[1]), reverse=True):
             cells, seeds = [], set()
             for m in methods:
-                vals = [v for _, v in sorted(runs.get((task, n_steps, m), []))]
-                seeds |= {s for s, _ in runs.get((task, n_steps, m), [])}
+                vals = [v for _, v in sorted(runs.get((task, setting, m), []))]
+                seeds |= {s for s, _ in runs.get((task, setting, m), [])}
                 if not vals:
                     cells.append("–")
                     continue
                 sd = statistics.stdev(vals) if len(vals) > 1 else 0.0
                 cells.append(f"{statistics.mean(vals):.0f} ± {sd:.0f} ({len(vals)})")
-            lines.append(f"| {task} | ours, n_steps {n_steps} | {len(seeds)} | " + " | ".join(cells) + " |")
+            lines.append(f"| {task} | ours, {setting} | {len(seeds)} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     out = REPO / "experiments" / "results" / "table1.md"
     out.write_text(text)

@@ -500,7 +500,8 @@ class Runner:
             "eval_return": last["eval_return"], "eval_success": last["eval_success"],
             "frames": self.frames, "wall_s": wall, "fps": fps, "seed": int(cfg.seed),
             "task": cfg.task.id, "exploration": self.method, "rounds": len(self.rounds),
-            "n_steps": int(self.ppo_cfg.n_steps), "noisy_tv": bool(cfg.task.noisy_tv),
+            "n_steps": int(self.ppo_cfg.n_steps), "num_envs": int(self.ppo_cfg.num_envs),
+            "noisy_tv": bool(cfg.task.noisy_tv),
         }
         if self.rounds:
             summary["last_round"] = {k: self.rounds[-1].get(k) for k in ("nodes", "edges", "height")}

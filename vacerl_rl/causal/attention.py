@@ -120,7 +120,7 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            total += float(loss) * idx.numel()
+            total += float(loss.detach()) * idx.numel()
         losses.append(total / n)
     model.eval()
     return losses

@@ -112,7 +112,10 @@ class SlotMLP(nn.Module):
 
     def forward(self, mask: torch.Tensor, slots: torch.Tensor) -> torch.Tensor:
         """``mask`` ``[..., M]`` (edge × presence), ``slots`` ``[..., M, D]`` → ``[..., D]``."""
-        agg = torch.einsum("...m,...md->...d", mask, slots)
+        return self.from_sum(torch.einsum("...m,...md->...d", mask, slots), mask)
+
+    def from_sum(self, agg: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """The same output from ``agg = Σ_j mask_j · slot_j`` (``[..., D]``), computed by the caller."""
         return self.body(self.w_in(agg) + mask @ self.node_embed)
 
 
@@ -185,10 +188,12 @@ class SCMLearner:
         probs = s.count / s.count.sum()
         return torch.multinomial(probs, size, replacement=True, generator=self.g)
 
-    def _slots(self, s: SCMSamples, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        sid = s.slot_id[idx]
-        slots = s.vectors[sid.clamp_min(0)] * (sid >= 0)[..., None]
-        return slots, s.vectors[s.target_id[idx]]
+    @staticmethod
+    def _slot_sum(s: SCMSamples, sid: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """``Σ_j mask_j · vectors[sid_j]`` per row, straight from the table of distinct vectors
+        (``embedding_bag``: the ``[rows, M, D]`` slot tensor is never built). ``mask`` is zero
+        where a slot is empty, so those rows of the table add nothing."""
+        return nn.functional.embedding_bag(sid.clamp_min(0), s.vectors, per_sample_weights=mask, mode="sum")
 
     def _sample_graphs(self, k: int) -> torch.Tensor:
         p = torch.sigmoid(self.eta) * self.offdiag
@@ -197,10 +202,10 @@ class SCMLearner:
     def functional_step(self, s: SCMSamples) -> float:
         idx = self._batch(s, self.batch_size)
         full = len(s) <= self.batch_size
-        slots, target = self._slots(s, idx)
+        target = s.vectors[s.target_id[idx]]
         G = self._sample_graphs(1)[0]
         mask = G[s.target_node[idx]] * s.present[idx]
-        pred = self.f(mask, slots)
+        pred = self.f.from_sum(self._slot_sum(s, s.slot_id[idx], mask), mask)
         err = ((pred - target) ** 2).mean(-1)
         w = s.count[idx] if full else torch.ones_like(err)
         loss = (err * w).sum() / w.sum()
@@ -213,7 +218,7 @@ class SCMLearner:
     def structural_step(self, s: SCMSamples) -> None:
         idx = self._batch(s, self.struct_batch_size)
         full = len(s) <= self.struct_batch_size
-        slots, target = self._slots(s, idx)
+        target = s.vectors[s.target_id[idx]]
         G = self._sample_graphs(self.H)  # [H, M, M]
         tn = s.target_node[idx]
         rows = G[:, tn].transpose(0, 1)  # [B, H, M]
@@ -225,7 +230,7 @@ class SCMLearner:
         flat = mask.reshape(B * self.H, self.M)
         inv, first = _distinct_rows(torch.arange(B).repeat_interleave(self.H), flat)
         ub = first // self.H
-        pred = self.f(flat[first], slots[ub])
+        pred = self.f.from_sum(self._slot_sum(s, s.slot_id[idx][ub], flat[first]), flat[first])
         nll = (((pred - target[ub]) ** 2).sum(-1) / (2 * self.noise_var))[inv].reshape(B, self.H)
         w = torch.softmax(-nll, dim=1)
         sig_rows = torch.sigmoid(self.eta)[tn]  # [B, M]
