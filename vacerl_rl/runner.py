@@ -341,7 +341,7 @@ class Runner:
                 self.rnd_opt.zero_grad(set_to_none=True)
                 loss.backward()
                 self.rnd_opt.step()
-        return float(loss)
+        return float(loss.detach())
 
     # ------------------------------------------------------------------ checkpoints
     def _rng_state(self) -> dict:

@@ -212,7 +212,7 @@ class SCMLearner:
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         self.opt.step()
-        return float(loss)
+        return float(loss.detach())
 
     @torch.no_grad()
     def structural_step(self, s: SCMSamples) -> None:

@@ -100,4 +100,4 @@ class CAIRewardTransform(IntrinsicRewardTransform):
                     loss.backward()
                     opt.step()
         self.fitted.fill_(True)
-        return float(loss)
+        return float(loss.detach())
