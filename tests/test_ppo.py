@@ -38,6 +38,15 @@ def test_ppo_solves_frozenlake_4x4(tmp_path):
     assert summary["frames"] == 12288
 
 
+def test_ppo_on_16_vectorised_envs_solves_frozenlake_4x4(tmp_path):
+    """The fast setting of the README (16 envs per batch, rollouts of 16 x 128 = 2,048 frames)."""
+    cfg = _cfg(["task=FL-4x4", "exploration=none", "algo.num_envs=16", "algo.n_steps=128", "frames=20000",
+                "eval.episodes=50", "seed=0", "logger.progress=false"])
+    summary = run(cfg, tmp_path)
+    assert summary["eval_success"] >= 0.9
+    assert summary["frames"] == 20480 and summary["num_envs"] == 16
+
+
 def test_same_seed_same_numbers(tmp_path):
     over = ["task=FL-4x4", "algo=ppo_small", "exploration=none", "frames=512", "eval.episodes=5", "seed=3",
             "logger.progress=false"]
