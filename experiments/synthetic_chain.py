@@ -1,8 +1,10 @@
 """Which steps Phase 1 ranks top-M, and which edges Phase 2 learns, on the synthetic chain
-A -> B -> C -> goal (50 episodes, 30 irrelevant step kinds, M 8, F_s 600, Q_s 600).
+A -> B -> C -> goal or the fork A -> C <- B (50 episodes, 30 irrelevant step kinds, F_s 600, Q_s 600).
 
     python experiments/synthetic_chain.py --source encoder --T 2 --seeds 0 1 2
     python experiments/synthetic_chain.py --source decoder --T 10 --seeds 0 1 2
+    python experiments/synthetic_chain.py --M 40 --T 10 --seeds 0 1 2   # every distinct step a node:
+                                                                          # Phase 2 alone
 """
 
 from __future__ import annotations
@@ -24,20 +26,26 @@ def main() -> None:
     p.add_argument("--source", choices=["encoder", "decoder"], default="decoder")
     p.add_argument("--T", type=int, default=10)
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--M", type=int, default=8, help="nodes; above the 34 distinct steps, all of them")
+    p.add_argument("--structure", choices=["chain", "fork"], default="chain")
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
     for seed in args.seeds:
-        eps = synthetic_episodes([[A], [B], [C]], G, 50, seed=seed)
-        cfg = CausalDiscoveryConfig(M=8, T=args.T, F_s=600, Q_s=600, attention_source=args.source)
+        structure = [[A], [B], [C]] if args.structure == "chain" else [[A, B], [C]]
+        eps = synthetic_episodes(structure, G, 50, seed=seed)
+        cfg = CausalDiscoveryConfig(M=args.M, T=args.T, F_s=600, Q_s=600, attention_source=args.source)
         cd = CausalDiscovery(cfg, n_actions=4, seed=seed)
         cd(eps)
         g = cd.graph
         lab = [NAMES.get((o, a), f"{o},{a}") for o, a in zip(g.obs.argmax(-1).tolist(), g.actions.tolist())]
         causal_in_top = sum(x in lab for x in "ABC")
         edges = [(lab[j], lab[i]) for i, j in g.adjacency.nonzero().tolist()]
-        log.info("seed %d: nodes %s (causal in top-M: %d/3) depth %s edges %s", seed, lab, causal_in_top,
-                 g.depth.tolist(), edges)
+        named = [e for e in edges if e[0] in NAMES.values() and e[1] in NAMES.values()]
+        depth = {x: int(g.depth[lab.index(x)]) for x in "ABC" if x in lab}
+        into_goal = sum(1 for e in edges if e[1] == "G")
+        log.info("seed %d: %d nodes (causal in top-M: %d/3), %d edges; among A, B, C, G: %s; depths %s; "
+                 "%d edges into G", seed, len(lab), causal_in_top, len(edges), named, depth, into_goal)
 
 
 if __name__ == "__main__":
