@@ -39,7 +39,7 @@ from tensordict import TensorDict
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.envs import EnvBase, GymWrapper, SerialEnv, TransformedEnv
+from torchrl.envs import EnvBase, GymWrapper, TransformedEnv
 from torchrl.envs.transforms import Compose, RNDTransform
 from torchrl.objectives import RNDLoss
 from torchrl.record.loggers.csv import CSVLogger
@@ -87,11 +87,9 @@ def _seed_everything(seed: int) -> None:
 
 
 def _gym_wrappers(env: EnvBase) -> list[GymWrapper]:
-    """The GymWrappers inside a (transformed, serial) env, in worker order."""
+    """The GymWrapper inside a transformed env (its gym env is one env or a ``SyncVectorEnv``)."""
     if isinstance(env, TransformedEnv):
         return _gym_wrappers(env.base_env)
-    if isinstance(env, SerialEnv):
-        return [w for sub in env._envs for w in _gym_wrappers(sub)]
     return [env] if isinstance(env, GymWrapper) else []
 
 

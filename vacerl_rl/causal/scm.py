@@ -9,8 +9,10 @@ Slot encoding. A dense input of M slots × (D + 1) values makes the first layer 
 sample. The first layer is linear, so it is factorised as ``W_in · Σ_j m_j v_j + Σ_j m_j E_j`` (a
 shared projection of the summed visible step vectors plus a learned embedding of each visible
 node), with ``m_j = G[i, j] · present_j``: the model still sees which nodes are visible and what
-they contained, at ``D·512 + M·512`` per sample. Identical samples (same target, same slot
-contents: the rule for exact-match nodes) are merged with a count that weights them.
+they contained, at ``D·512 + M·512`` per sample. The sum itself is one ``embedding_bag`` over the
+table of distinct step vectors, weighted by ``m``, so the ``[samples, M, D]`` slot tensor is never
+built. Identical samples (same target, same slot contents: the rule for exact-match nodes) are
+merged with a count that weights them.
 
 The functional model is one MLP shared by all nodes (3 layers, hidden 512), not told the target's
 node index. The structural update is the paper's with a normalised likelihood:
