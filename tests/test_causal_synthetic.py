@@ -68,6 +68,30 @@ def test_paper_schedule_recovers_the_structure(structure):
             assert bool(g.adjacency[idx[C], idx[A]]) and bool(g.adjacency[idx[C], idx[B]])
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("structure", [[[A], [B], [C]], [[A, B], [C]]], ids=["chain", "fork"])
+def test_phase2_recovers_every_true_edge_when_every_step_is_a_node(structure):
+    """Phase 2 alone at the paper's schedule: with M above the 34 distinct steps, A, B and C are
+    nodes whatever Phase 1 ranks, and the learned graph holds every true edge with C at depth 1
+    (``python experiments/synthetic_chain.py --M 40 --T 10 --seeds 0 1 2 [--structure fork]``).
+    It also holds spurious ones: 17-25 irrelevant steps became parents of the goal, and on the
+    chain's seed 1 B did too (B at depth 1), so the depths of A and B are not asserted."""
+    for seed in range(3):
+        eps = synthetic_episodes(structure, G, 50, seed=seed)
+        with pytest.warns(UserWarning, match="Only 33 distinct crucial steps"):
+            cd = CausalDiscovery(CausalDiscoveryConfig(M=40, T=10, F_s=600, Q_s=600, attention_source="decoder"),
+                                 n_actions=4, seed=seed)
+            cd(eps)
+        g = cd.graph
+        lab = _labels(g)
+        idx = {s: lab.index(s) for s in (A, B, C)}
+        true_edges = [(C, G)] + ([(B, C), (A, B)] if structure[0] == [A] else [(A, C), (B, C)])
+        for cause, effect in true_edges:
+            e = 0 if effect == G else idx[effect]
+            assert bool(g.adjacency[e, idx[cause]]), (seed, cause, effect)
+        assert int(g.depth[idx[C]]) == 1
+
+
 def test_recurring_steps_are_nodes_and_one_off_steps_are_not():
     """Exact rule of the support filter: a step in a single episode is not a node when others recur."""
     obs = torch.eye(8)
