@@ -1,0 +1,76 @@
+"""Learning curves of a Table 1 row: evaluation return against frames, per method and seed.
+
+Reads ``multirun/table1_<row>/*/metrics.csv`` (finished runs and the evaluations an interrupted
+run logged before its checkpoint), writes ``experiments/results/<row>_curves.png`` and a markdown
+table of the same points.
+
+    python experiments/learning_curves.py --row mg1
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+from collections import defaultdict
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+log = logging.getLogger("learning_curves")
+REPO = Path(__file__).resolve().parent.parent
+
+
+def curves(row: str) -> dict[tuple[str, int], list[tuple[int, float]]]:
+    out: dict[tuple[str, int], list[tuple[int, float]]] = defaultdict(list)
+    for metrics in sorted((REPO / "multirun" / f"table1_{row}").glob("*/metrics.csv")):
+        cfg = OmegaConf.load(metrics.parent / ".hydra" / "config.yaml")
+        with open(metrics) as f:
+            points = [(int(r["frames"]), float(r["eval_return"])) for r in csv.DictReader(f)]
+        out[(str(cfg.exploration.name), int(cfg.seed))] = points
+    return out
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    p = argparse.ArgumentParser()
+    p.add_argument("--row", default="mg1")
+    args = p.parse_args()
+    data = curves(args.row)
+    if not data:
+        raise SystemExit(f"no metrics.csv under multirun/table1_{args.row}/")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colors = {"none": "tab:gray", "count": "tab:blue", "rnd": "tab:orange", "attention": "tab:purple",
+              "cai": "tab:brown", "vacerl": "tab:green"}
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for (method, seed), pts in sorted(data.items()):
+        xs, ys = zip(*pts) if pts else ((), ())
+        ax.plot(xs, ys, marker="o", ms=3, color=colors.get(method, "k"), alpha=0.8,
+                label=method if seed == min(s for m, s in data if m == method) else None)
+    ax.set_xlabel("frames")
+    ax.set_ylabel("eval return (50 episodes)")
+    ax.set_title(f"{args.row}: one line per seed")
+    ax.legend()
+    fig.tight_layout()
+    results = REPO / "experiments" / "results"
+    fig.savefig(results / f"{args.row}_curves.png", dpi=120)
+    lines = [f"# {args.row} learning curves: eval return (50 episodes) at each evaluation", "",
+             f"`python experiments/learning_curves.py --row {args.row}`", "",
+             "| method | seed | finished | frames: return |", "|---|---|---|---|"]
+    for (method, seed), pts in sorted(data.items()):
+        run_dirs = [d for d in (REPO / "multirun" / f"table1_{args.row}").glob(f"*_{method}_*_s{seed}")]
+        finished = any((d / "summary.json").exists() and "interrupted" not in json.loads((d / "summary.json").read_text())
+                       for d in run_dirs)
+        lines.append(f"| {method} | {seed} | {'yes' if finished else 'no'} | "
+                     + ", ".join(f"{f // 1000}k: {r:.2f}" for f, r in pts) + " |")
+    (results / f"{args.row}_curves.md").write_text("\n".join(lines) + "\n")
+    log.info("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
