@@ -48,14 +48,17 @@ def run(args) -> None:
 
 def table(args) -> None:
     runs = defaultdict(list)
-    for p in sorted((REPO / "multirun").glob("table1_*/*/summary.json")):
+    latest: dict[tuple, tuple[int, float]] = {}  # a cell's seed run twice (a rerun in the same sweep dir): the newer counts
+    for p in sorted((REPO / "multirun").glob("table1_*/*/summary.json"), key=lambda q: q.stat().st_mtime):
         s = json.loads(p.read_text())
         cfg = OmegaConf.load(p.parent / ".hydra" / "config.yaml")
         method = s["exploration"]
         if method == "vacerl" and float(cfg.causal.get("bonus_scale", 1.0)) != 1.0:
             method = f"vacerl×{float(cfg.causal.bonus_scale):g}"
         setting = f"n_steps {s['n_steps']}" + (f" × {s['num_envs']} envs" if s.get("num_envs", 1) > 1 else "")
-        runs[(s["task"], setting, method)].append((s["seed"], 100 * s["eval_return"]))
+        latest[(s["task"], setting, method, s["seed"])] = (s["seed"], 100 * s["eval_return"])
+    for (task, setting, method, _), value in latest.items():
+        runs[(task, setting, method)].append(value)
     methods = METHODS + sorted({k[2] for k in runs if k[2] not in METHODS})
     lines = ["# Table 1 rows: final evaluation return ×100 (50 episodes), mean ± std over seeds", "",
              "Command: `python experiments/table1.py run --row <row> --seeds 0 1 2 3 4` then "
