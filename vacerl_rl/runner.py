@@ -39,7 +39,7 @@ from tensordict import TensorDict
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.envs import EnvBase, GymWrapper, TransformedEnv
+from torchrl.envs import EnvBase, TransformedEnv
 from torchrl.envs.transforms import Compose, RNDTransform
 from torchrl.objectives import RNDLoss
 from torchrl.record.loggers.csv import CSVLogger
@@ -86,26 +86,18 @@ def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def _gym_wrappers(env: EnvBase) -> list[GymWrapper]:
-    """The GymWrapper inside a transformed env (its gym env is one env or a ``SyncVectorEnv``)."""
-    if isinstance(env, TransformedEnv):
-        return _gym_wrappers(env.base_env)
-    return [env] if isinstance(env, GymWrapper) else []
-
-
-def _pickle_envs(env: EnvBase) -> list[bytes] | None:
+def _pickle_env(env: TransformedEnv) -> bytes | None:
+    """The gym env behind ``make_env``'s GymWrapper (one env or a ``SyncVectorEnv``), pickled."""
     try:
-        return [pickle.dumps(w._env) for w in _gym_wrappers(env)]
+        return pickle.dumps(env.base_env._env)
     except Exception as err:  # NLE (MiniHack) holds C state and file handles
         log.warning("the gym env cannot be pickled (%s): a resumed run starts fresh episodes", err)
         return None
 
 
-def _unpickle_envs(env: EnvBase, blobs: list[bytes] | None) -> None:
-    if blobs is None:
-        return
-    for w, blob in zip(_gym_wrappers(env), blobs):
-        w._env = pickle.loads(blob)
+def _unpickle_env(env: TransformedEnv, blob: bytes | None) -> None:
+    if blob is not None:
+        env.base_env._env = pickle.loads(blob)
 
 
 class _Interrupted(Exception):
@@ -361,7 +353,7 @@ class Runner:
             "discovery_round": self.discovery.round if self.discovery is not None else 0,
             "cai_window": self.cai_window[:] if self.cai_window is not None and len(self.cai_window) else None,
             "collector": collector.state_dict(), "carrier": collector._carrier.clone(),
-            "train_envs": _pickle_envs(self.env), "eval_envs": _pickle_envs(self.eval_env),
+            "train_env": _pickle_env(self.env), "eval_env": _pickle_env(self.eval_env),
             "rng": self._rng_state(),
         }
         path = self.run_dir / CHECKPOINT
@@ -391,10 +383,10 @@ class Runner:
                 self.discovery.graph = self.transform.graph  # for the tree printed at the end
         if state["cai_window"] is not None:
             self.cai_window.extend(state["cai_window"])
-        _unpickle_envs(self.env, state["train_envs"])
-        _unpickle_envs(self.eval_env, state["eval_envs"])
+        _unpickle_env(self.env, state["train_env"])
+        _unpickle_env(self.eval_env, state["eval_env"])
         collector.load_state_dict(state["collector"])
-        if state["train_envs"] is not None:
+        if state["train_env"] is not None:
             collector._carrier = state["carrier"]
         rng = state["rng"]
         torch.set_rng_state(rng["torch"])

@@ -119,13 +119,8 @@ def match(steps: torch.Tensor, nodes: torch.Tensor, mode: str, phi_sim: float, n
     Returns:
         ``[N]`` int64.
     """
-    if nodes.shape[0] == 0:
-        return torch.full(steps.shape[:1], -1, dtype=torch.long)
-    out = []
-    for start in range(0, steps.shape[0], chunk):
-        sim = similarity_matrix(steps[start:start + chunk], nodes, mode, phi_sim, n_actions)
-        first = sim.float().argmax(-1)
-        out.append(torch.where(sim.any(-1), first, torch.full_like(first, -1)))
+    index = NodeIndex(nodes, mode, phi_sim, n_actions)
+    out = [index.match(steps[start:start + chunk]) for start in range(0, steps.shape[0], chunk)]
     return torch.cat(out) if out else torch.zeros(0, dtype=torch.long)
 
 

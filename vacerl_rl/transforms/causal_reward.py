@@ -87,16 +87,15 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         n = obs.shape[0]
         if self.graph is None or self.graph.num_nodes == 0:
             return torch.zeros(n)
-        steps = step_vectors(obs, action, self._n_actions, self._proj)
-        sim = self._index.sim(steps.reshape(n, -1))
-        hit = sim.any(-1)
+        node = self._index.match(step_vectors(obs, action, self._n_actions, self._proj).reshape(n, -1))
         if n == 1:  # one env step: no sort, no scatter
-            if not bool(hit[0]):
+            k = int(node[0])
+            if k < 0:
                 return torch.zeros(1)
-            k = int(sim[0].to(torch.uint8).argmax())
             self.counts[k] += 1
             return (self.scale * self._node_reward[k] / float(self.counts[k]) ** 0.5).reshape(1)
-        ids = sim.to(torch.uint8).argmax(-1)[hit]  # the first similar node: the highest score
+        hit = node >= 0
+        ids = node[hit]
         visits = self.counts[ids] + occurrence_rank(ids)
         self.counts += torch.bincount(ids, minlength=self.counts.numel())
         bonus = torch.zeros(n)
