@@ -1,6 +1,7 @@
 """Table 1 rows (FL-4x4, FL-8x8, MH-1, ...): every method × both PPO settings × seeds, then the table.
 
     python experiments/table1.py run --row fl4x4 --seeds 0 1 2 3 4 --jobs 2
+    python experiments/table1.py run --row fl4x4 --methods vacerl --tag ep causal.once_per_episode=true
     python experiments/table1.py table            # writes experiments/results/table1.md
 
 ``run`` is one Hydra multirun (joblib launcher) per row into ``multirun/table1_<row>/``; ``table``
@@ -40,7 +41,7 @@ def run(args) -> None:
     cmd = [sys.executable, "-m", "vacerl_rl.train", "-m", f"experiment=table1/{args.row}",
            f"algo={','.join(args.algos)}", f"exploration={','.join(args.methods)}",
            f"seed={','.join(map(str, args.seeds))}", "hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}",
-           "logger.progress=false", f"hydra.sweep.dir={REPO / 'multirun' / ('table1_' + args.row)}",
+           "logger.progress=false", f"hydra.sweep.dir={REPO / 'multirun' / ('table1_' + args.row + (f'_{args.tag}' if args.tag else ''))}",
            "hydra.sweep.subdir=${hydra.job.num}_${exploration.name}_n${algo.n_steps}_s${seed}", *args.extra]
     log.info("%s", " ".join(cmd))
     subprocess.run(cmd, check=True, cwd=REPO)
@@ -55,6 +56,8 @@ def table(args) -> None:
         method = s["exploration"]
         if method == "vacerl" and float(cfg.causal.get("bonus_scale", 1.0)) != 1.0:
             method = f"vacerl×{float(cfg.causal.bonus_scale):g}"
+        if method.startswith("vacerl") and cfg.causal.get("once_per_episode", False):
+            method += " 1/ep"  # causal.once_per_episode=true: a node pays once per episode
         setting = f"n_steps {s['n_steps']}" + (f" × {s['num_envs']} envs" if s.get("num_envs", 1) > 1 else "")
         latest[(s["task"], setting, method, s["seed"])] = (s["seed"], 100 * s["eval_return"])
     for (task, setting, method, _), value in latest.items():
@@ -98,6 +101,7 @@ def main() -> None:
     r.add_argument("--methods", nargs="+", default=METHODS)
     r.add_argument("--algos", nargs="+", default=list(ALGOS))
     r.add_argument("--jobs", type=int, default=2)
+    r.add_argument("--tag", default="", help="sweep into multirun/table1_<row>_<tag> (a variant of a row)")
     r.add_argument("extra", nargs="*", help="further Hydra overrides")
     sub.add_parser("table")
     args = p.parse_args()

@@ -108,6 +108,84 @@ def test_causal_reward_env_step_equals_batch_and_replay_sample():
     torch.testing.assert_close(sample["next", "intrinsic_reward"].squeeze(-1), expected)
 
 
+def farm_graph() -> CausalGraph:
+    """The chain of :func:`chain_graph` plus (cell 0, left), a wall bump that repeats in place, as a
+    parent of (cell 2, down): depth 4 of height 4 (the attention-order rule off, as the bump scores
+    lowest)."""
+    g = chain_graph()
+    adj = g.adjacency.clone()
+    adj[1, 4] = True
+    return CausalGraph.from_nodes(g.steps, g.steps[:, :16], g.steps[:, 16:].argmax(-1), g.scores, adj, "exact", 4,
+                                  attention_order=False)
+
+
+def test_causal_reward_once_per_episode_exact_values():
+    g = chain_graph()
+    alpha = 0.3
+    r0 = alpha / 3
+    t = CausalRewardTransform(g, alpha=alpha, once_per_episode=True)
+    # episode 1: 10 10 6 10 (done); episode 2: 10 2 2
+    cells = [(10, 1), (10, 1), (6, 1), (10, 1), (10, 1), (2, 1), (2, 1)]
+    done = torch.tensor([0, 0, 0, 1, 0, 0, 0], dtype=torch.bool)[:, None]
+    td = TensorDict({"observation": torch.stack([OBS[c] for c, _ in cells]),
+                     "action": torch.tensor([a for _, a in cells]),
+                     "next": TensorDict({"reward": torch.zeros(7, 1), "done": done}, [7])}, [7])
+    r = t(td)["next", "intrinsic_reward"].squeeze(-1)
+    expected = [1.0, 0.0, 1 - r0, 0.0, 1 / math.sqrt(4), 1 - 2 * r0, 0.0]
+    assert r.tolist() == pytest.approx(expected, abs=1e-6)
+    assert t.counts.tolist() == [0, 2, 1, 4, 0]  # every visit counts in n, paid or not
+    # as Eq. 6 as written, the same steps pay at every visit
+    plain = CausalRewardTransform(g, alpha=alpha)(td.clone())["next", "intrinsic_reward"].squeeze(-1)
+    assert plain.tolist() == pytest.approx([1.0, 1 / math.sqrt(2), 1 - r0, 1 / math.sqrt(3), 1 / math.sqrt(4),
+                                            1 - 2 * r0, (1 - 2 * r0) / math.sqrt(2)], abs=1e-6)
+
+
+def test_causal_reward_once_per_episode_bounds_farming_on_vectorised_envs():
+    g = farm_graph()
+    assert g.depth.tolist() == [0, 3, 2, 1, 4]
+    t = CausalRewardTransform(g, alpha=0.2, once_per_episode=True)
+    env = make_env("FL-4x4", seed=1, num_envs=4).append_transform(t)
+    torch.manual_seed(1)
+    td = env.rollout(200, break_when_any_done=False)
+    r, done = td["next", "intrinsic_reward"].squeeze(-1), td["next", "done"].squeeze(-1)
+    assert done.sum(1).min() >= 3  # several episodes per env, each env reset on its own
+    # each env's episodes: no node pays twice, so an episode's intrinsic return is at most the tree's sum
+    bound = float(t.node_rewards().sum())
+    for e in range(4):
+        ends = done[e].nonzero().squeeze(-1).tolist()
+        for a, b in zip([-1, *ends], [*ends, done.shape[1] - 1]):
+            assert float(r[e, a + 1: b + 1].sum()) <= bound + 1e-6
+            assert int((r[e, a + 1: b + 1] > 0).sum()) <= g.num_nodes - 1
+    # the same steps as a batch [4, T] through a fresh transform: identical values and counts
+    fresh = CausalRewardTransform(g, alpha=0.2, once_per_episode=True)
+    plain = td.clone()
+    plain["next", "reward"] = plain["next", "reward"] - td["next", "intrinsic_reward"]
+    torch.testing.assert_close(fresh(plain)["next", "intrinsic_reward"], td["next", "intrinsic_reward"])
+    assert fresh.counts.tolist() == t.counts.tolist()
+    # Eq. 6 as written pays the wall bump at cell 0 many times in one episode
+    farm = CausalRewardTransform(g, alpha=0.2)(plain.clone())["next", "intrinsic_reward"].squeeze(-1)
+    assert (farm > 0).sum() > (r > 0).sum()
+
+
+def test_causal_reward_once_per_episode_state_round_trip():
+    g = farm_graph()
+    t = CausalRewardTransform(g, once_per_episode=True)
+    env = make_env("FL-4x4", seed=0).append_transform(t)
+    env.reset()
+    step = TensorDict({"observation": OBS[0][None], "action": torch.tensor([0])}, [1])
+    assert float(t._step(step, TensorDict({"reward": torch.zeros(1, 1)}, [1]))["intrinsic_reward"]) > 0
+    t2 = CausalRewardTransform()
+    t2.load_state_dict(t.state_dict())
+    assert t2.once_per_episode and t2.paid.tolist() == t.paid.tolist() == [[False, False, False, False, True]]
+    # the paid flag holds within the episode, for the restored transform too
+    assert float(t2._step(step, TensorDict({"reward": torch.zeros(1, 1)}, [1]))["intrinsic_reward"]) == 0.0
+    # a new graph keeps the flags of the nodes that persist; a reset clears them
+    t2.update_graph(chain_graph())
+    assert t2.paid.tolist() == [[False, False, False, False, True]]
+    t2._reset(TensorDict({}, []), TensorDict({}, []))
+    assert not t2.paid.any()
+
+
 def test_causal_reward_specs_single_serial_parallel_compose():
     g = chain_graph()
     env = make_env("FL-4x4", seed=0).append_transform(CausalRewardTransform(g))

@@ -90,6 +90,7 @@ class CausalConfig:
     phi_causal: float = 0.7
     alpha: float = 0.001
     bonus_scale: float = 1.0
+    once_per_episode: bool = False
     r_goal: float = 1.0
     T: int = 10
     F_s: int = 600

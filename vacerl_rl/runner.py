@@ -195,7 +195,8 @@ class Runner:
         if self.method == "none":
             return None
         if self.method == "vacerl":
-            return CausalRewardTransform(r_goal=c.r_goal, alpha=c.alpha, scale=c.bonus_scale)
+            return CausalRewardTransform(r_goal=c.r_goal, alpha=c.alpha, scale=c.bonus_scale,
+                                         once_per_episode=c.once_per_episode)
         if self.method == "count":
             return SimHashCountTransform(k=e.simhash_k, alpha=e.alpha, n_actions=self.n_actions, seed=int(self.cfg.seed))
         if self.method == "attention":

@@ -14,5 +14,6 @@ lr_eta: 5.0e-3
 # project decisions (README "Decisions"); every other key of vacerl_rl/config.py:CausalConfig
 # keeps its schema default
 bonus_scale: 1.0       # factor on r+ (1: Eq. 5-6 as written)
+once_per_episode: false  # true: a node pays on its first visit in an episode only
 min_support: 2         # a crucial step must occur in this many episodes
 attention_source: decoder

@@ -6,6 +6,7 @@ import math
 from typing import Any
 
 import torch
+from tensordict import TensorDictBase
 
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.steps import NodeIndex, obs_projection, step_vectors
@@ -24,12 +25,21 @@ class CausalRewardTransform(IntrinsicRewardTransform):
     batch of steps is matched against the nodes in one tensor operation. Visit counts live in the
     transform's ``state_dict`` and survive :meth:`update_graph` for nodes that persist.
 
+    With ``once_per_episode=True`` a node pays only on its first visit in an episode; later visits
+    in the same episode still count in ``n`` but get 0. This bounds an episode's intrinsic return
+    by the tree's ``sum_k r_causal(k) / sqrt(n_k)``, so a repeatable node (a wall bump, a
+    self-loop) cannot be farmed (README "Decisions"). In ``env.step`` the transform keeps one row
+    of "paid this episode" flags per env, cleared at that env's reset; applied to a batch ``[*B,
+    T]`` it reads the last dim as time and starts an episode at ``t = 0`` and after every
+    ``("next", "done")``, so a rollout from a reset gets the same values both ways.
+
     Args:
         graph: the causal graph (``None``: no bonus until :meth:`update_graph`).
         r_goal: ``r_g``, the env's reward at the goal.
         alpha: ``alpha`` of ``r0``.
         scale: a factor on ``r+`` (1: Eq. 5-6 as written; the paper's "intrinsic coefficient"
             0.001 may be meant here, see README "Decisions").
+        once_per_episode: pay each node at most once per episode (False: Eq. 6 as written).
         obs_key, action_key, out_key, add_to_reward: see :class:`IntrinsicRewardTransform`.
 
     Examples:
@@ -50,11 +60,14 @@ class CausalRewardTransform(IntrinsicRewardTransform):
 
     def __init__(self, graph: CausalGraph | None = None, *, r_goal: float = 1.0, alpha: float = 0.001,
                  scale: float = 1.0, obs_key: str = "observation", action_key: str = "action",
-                 out_key: str = "intrinsic_reward", add_to_reward: bool = True) -> None:
+                 out_key: str = "intrinsic_reward", add_to_reward: bool = True,
+                 once_per_episode: bool = False) -> None:
         super().__init__(obs_key, action_key, out_key, add_to_reward)
         self.r_goal, self.alpha, self.scale = float(r_goal), float(alpha), float(scale)
+        self.once_per_episode = bool(once_per_episode)
         self.graph: CausalGraph | None = None
         self.counts = torch.zeros(0, dtype=torch.long)
+        self.paid = torch.zeros(0, 0, dtype=torch.bool)  # [envs, nodes]: paid in the current episode
         if graph is not None:
             self.update_graph(graph)
 
@@ -63,10 +76,13 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         """Switches to a new graph; a node that persists (its step maps to an old node) keeps the
         old node's visit count."""
         counts = torch.zeros(graph.num_nodes, dtype=torch.long)
+        paid = torch.zeros(self.paid.shape[0], graph.num_nodes, dtype=torch.bool)
         if self.graph is not None and self.graph.num_nodes and graph.num_nodes:
             old = self.graph.match(graph.steps)
             counts = torch.where(old >= 0, self.counts[old.clamp_min(0)], counts)
-        self.graph, self.counts = graph, counts
+            if paid.numel():
+                paid = self.paid[:, old.clamp_min(0)] & (old >= 0)
+        self.graph, self.counts, self.paid = graph, counts, paid
         # plain tensors for the per-step path (a tensorclass attribute costs tens of µs)
         spec = graph.proj_spec
         self._n_actions = int(graph.n_actions) or None
@@ -83,12 +99,16 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         return self._node_reward.clone() if self.graph is not None else torch.zeros(0)
 
     # ------------------------------------------------------------------ the bonus
-    def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    def _match(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The node of each step (-1: none), one tensor operation for the whole batch."""
         n = obs.shape[0]
-        if self.graph is None or self.graph.num_nodes == 0:
-            return torch.zeros(n)
-        node = self._index.match(step_vectors(obs, action, self._n_actions, self._proj).reshape(n, -1))
-        if n == 1:  # one env step: no sort, no scatter
+        return self._index.match(step_vectors(obs, action, self._n_actions, self._proj).reshape(n, -1))
+
+    def _pay(self, node: torch.Tensor, first: torch.Tensor | None = None) -> torch.Tensor:
+        """Counts every visit of ``node`` (in order) and returns ``r+``; ``first`` (bool) marks the
+        visits that may pay (``None``: all)."""
+        n = node.shape[0]
+        if n == 1 and first is None:  # one env step: no sort, no scatter
             k = int(node[0])
             if k < 0:
                 return torch.zeros(1)
@@ -98,27 +118,95 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         ids = node[hit]
         visits = self.counts[ids] + occurrence_rank(ids)
         self.counts += torch.bincount(ids, minlength=self.counts.numel())
+        r = self.scale * self._node_reward[ids] / visits.float().sqrt()
+        if first is not None:
+            r = torch.where(first[hit], r, torch.zeros_like(r))
         bonus = torch.zeros(n)
-        bonus[hit] = self.scale * self._node_reward[ids] / visits.float().sqrt()
+        bonus[hit] = r
         return bonus
+
+    def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        if self.graph is None or self.graph.num_nodes == 0:
+            return torch.zeros(obs.shape[0])
+        return self._pay(self._match(obs, action))
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        if not self.once_per_episode or self.graph is None or self.graph.num_nodes == 0:
+            return super()._step(tensordict, next_tensordict)
+        obs, action, lead = self._flat(tensordict, time_major=False)
+        node = self._match(obs, action)
+        n = node.shape[0]
+        if self.paid.shape != (n, self.graph.num_nodes):  # first step, or a new number of envs
+            self.paid = torch.zeros(n, self.graph.num_nodes, dtype=torch.bool)
+        rows = torch.arange(n)
+        hit = node >= 0
+        first = hit & ~self.paid[rows, node.clamp_min(0)]
+        self.paid[rows[first], node[first]] = True
+        self._write(next_tensordict, self._pay(node, first).reshape(lead))
+        return next_tensordict
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Applies the transform to a batch ``[*B, T]`` (or a flat sample, read as one sequence)
+        that has ``"next"``; with ``once_per_episode`` an episode starts at ``t = 0`` and after
+        each ``("next", "done")``."""
+        if not self.once_per_episode or self.graph is None or self.graph.num_nodes == 0:
+            return super().forward(tensordict)
+        obs, action, lead = self._flat(tensordict, time_major=True)  # lead = [T, *B]
+        node = self._match(obs, action)
+        bd = tensordict.batch_dims
+        done = tensordict.get(("next", "done")).reshape(*tensordict.batch_size)
+        if bd >= 2:
+            done = done.movedim(bd - 1, 0)
+        done = done.reshape(lead[0], -1)  # [T, B]
+        start = torch.zeros_like(done)
+        start[0] = True
+        start[1:] = done[:-1]
+        episode = start.long().cumsum(0) - 1  # per column, 0.. along time
+        column = torch.arange(done.shape[1]).expand_as(done)
+        key = (column * done.shape[0] + episode).reshape(-1)  # one id per (column, episode)
+        hit = node >= 0
+        first = torch.zeros_like(hit)
+        pair = key[hit] * self.graph.num_nodes + node[hit]
+        first[hit] = occurrence_rank(pair) == 1
+        bonus = self._pay(node, first).reshape(lead)
+        if bd >= 2:
+            bonus = bonus.movedim(0, bd - 1)
+        self._write(tensordict.get("next"), bonus)
+        return tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        if self.paid.numel():
+            reset = tensordict.get("_reset", None) if tensordict is not None else None
+            if reset is None:
+                self.paid.zero_()
+            else:
+                reset = reset.reshape(-1) if reset.numel() == self.paid.shape[0] else reset.reshape(
+                    self.paid.shape[0], -1).any(-1)
+                self.paid[reset] = False
+        return tensordict_reset
 
     # ------------------------------------------------------------------ state
     def get_extra_state(self) -> Any:
         return {"graph": self.graph.to_dict() if self.graph is not None else None,
-                "counts": self.counts.clone(), "r_goal": self.r_goal, "alpha": self.alpha, "scale": self.scale}
+                "counts": self.counts.clone(), "r_goal": self.r_goal, "alpha": self.alpha, "scale": self.scale,
+                "once_per_episode": self.once_per_episode, "paid": self.paid.clone()}
 
     def set_extra_state(self, state: Any) -> None:
         self.r_goal, self.alpha = float(state["r_goal"]), float(state["alpha"])
         self.scale = float(state.get("scale", 1.0))
+        self.once_per_episode = bool(state.get("once_per_episode", False))
         self.graph = None
+        self.paid = torch.zeros(0, 0, dtype=torch.bool)
         if state["graph"] is not None:
             self.update_graph(CausalGraph.from_dict(state["graph"]))
             self.counts = state["counts"].clone()
+            self.paid = state.get("paid", self.paid).clone()
 
     def __repr__(self) -> str:
         k = self.graph.num_nodes if self.graph is not None else 0
         h = self.graph.height if self.graph is not None else 0
-        return f"{type(self).__name__}(nodes={k}, height={h}, r_goal={self.r_goal}, alpha={self.alpha})"
+        return (f"{type(self).__name__}(nodes={k}, height={h}, r_goal={self.r_goal}, alpha={self.alpha}, "
+                f"once_per_episode={self.once_per_episode})")
 
     @staticmethod
     def expected(depth: int, height: int, visits: int, r_goal: float = 1.0, alpha: float = 0.001) -> float:
