@@ -1,6 +1,6 @@
 """Learning curves of a Table 1 row: evaluation return against frames, per method and seed.
 
-Reads ``multirun/table1_<row>/*/metrics.csv`` (finished runs and the evaluations an interrupted
+Reads ``multirun/table1_<row>/*/metrics.csv`` and its variants' ``multirun/table1_<row>_<tag>/`` (finished runs and the evaluations an interrupted
 run logged before its checkpoint), writes ``experiments/results/<row>_curves.png`` and a markdown
 table of the same points.
 
@@ -13,22 +13,31 @@ import argparse
 import csv
 import json
 import logging
-from collections import defaultdict
 from pathlib import Path
 
 from omegaconf import OmegaConf
+from table1 import method_label  # experiments/ is on sys.path when this runs as a script
 
 log = logging.getLogger("learning_curves")
 REPO = Path(__file__).resolve().parent.parent
 
 
-def curves(row: str) -> dict[tuple[str, int], list[tuple[int, float]]]:
-    out: dict[tuple[str, int], list[tuple[int, float]]] = defaultdict(list)
-    for metrics in sorted((REPO / "multirun" / f"table1_{row}").glob("*/metrics.csv")):
-        cfg = OmegaConf.load(metrics.parent / ".hydra" / "config.yaml")
-        with open(metrics) as f:
+def run_dirs(row: str) -> list[Path]:
+    """The run directories of a row: ``multirun/table1_<row>/`` and its variants ``table1_<row>_<tag>/``."""
+    sweeps = [REPO / "multirun" / f"table1_{row}", *sorted((REPO / "multirun").glob(f"table1_{row}_*"))]
+    return [m.parent for s in sweeps for m in sorted(s.glob("*/metrics.csv"))]
+
+
+def curves(row: str) -> dict[tuple[str, int], tuple[list[tuple[int, float]], bool]]:
+    """``(method label, seed) -> (points, finished)``; a later sweep dir replaces an earlier one."""
+    out: dict[tuple[str, int], tuple[list[tuple[int, float]], bool]] = {}
+    for d in run_dirs(row):
+        cfg = OmegaConf.load(d / ".hydra" / "config.yaml")
+        with open(d / "metrics.csv") as f:
             points = [(int(r["frames"]), float(r["eval_return"])) for r in csv.DictReader(f)]
-        out[(str(cfg.exploration.name), int(cfg.seed))] = points
+        summary = d / "summary.json"
+        finished = summary.exists() and "interrupted" not in json.loads(summary.read_text())
+        out[(method_label(cfg), int(cfg.seed))] = (points, finished)
     return out
 
 
@@ -48,9 +57,10 @@ def main() -> None:
     colors = {"none": "tab:gray", "count": "tab:blue", "rnd": "tab:orange", "attention": "tab:purple",
               "cai": "tab:brown", "vacerl": "tab:green"}
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    for (method, seed), pts in sorted(data.items()):
+    for (method, seed), (pts, _) in sorted(data.items()):
         xs, ys = zip(*pts) if pts else ((), ())
-        ax.plot(xs, ys, marker="o", ms=3, color=colors.get(method, "k"), alpha=0.8,
+        ax.plot(xs, ys, marker="o", ms=3, color=colors.get(method, "k" if method != "vacerl×0.1 1/ep" else "tab:red"),
+                alpha=0.8,
                 label=method if seed == min(s for m, s in data if m == method) else None)
     ax.set_xlabel("frames")
     ax.set_ylabel("eval return (50 episodes)")
@@ -62,10 +72,7 @@ def main() -> None:
     lines = [f"# {args.row} learning curves: eval return (50 episodes) at each evaluation", "",
              f"`python experiments/learning_curves.py --row {args.row}`", "",
              "| method | seed | finished | frames: return |", "|---|---|---|---|"]
-    for (method, seed), pts in sorted(data.items()):
-        run_dirs = [d for d in (REPO / "multirun" / f"table1_{args.row}").glob(f"*_{method}_*_s{seed}")]
-        finished = any((d / "summary.json").exists() and "interrupted" not in json.loads((d / "summary.json").read_text())
-                       for d in run_dirs)
+    for (method, seed), (pts, finished) in sorted(data.items()):
         lines.append(f"| {method} | {seed} | {'yes' if finished else 'no'} | "
                      + ", ".join(f"{f // 1000}k: {r:.2f}" for f, r in pts) + " |")
     (results / f"{args.row}_curves.md").write_text("\n".join(lines) + "\n")

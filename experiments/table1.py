@@ -37,6 +37,16 @@ PAPER = {  # Table 1 of the paper, ×100, mean ± std over 3 runs: PPO, Count, R
 ROWS = {"fl4x4": "FL-4x4", "fl8x8": "FL-8x8", "mh1": "MH-1", "mg1": "MG-1", "mg2": "MG-2"}
 
 
+def method_label(cfg) -> str:
+    """The column of a run: its exploration name, with VACERL's reward variant when it has one."""
+    method = str(cfg.exploration.name)
+    if method == "vacerl" and float(cfg.causal.get("bonus_scale", 1.0)) != 1.0:
+        method = f"vacerl×{float(cfg.causal.bonus_scale):g}"
+    if method.startswith("vacerl") and cfg.causal.get("once_per_episode", False):
+        method += " 1/ep"  # causal.once_per_episode=true: a node pays once per episode
+    return method
+
+
 def run(args) -> None:
     cmd = [sys.executable, "-m", "vacerl_rl.train", "-m", f"experiment=table1/{args.row}",
            f"algo={','.join(args.algos)}", f"exploration={','.join(args.methods)}",
@@ -53,11 +63,7 @@ def table(args) -> None:
     for p in sorted((REPO / "multirun").glob("table1_*/*/summary.json"), key=lambda q: q.stat().st_mtime):
         s = json.loads(p.read_text())
         cfg = OmegaConf.load(p.parent / ".hydra" / "config.yaml")
-        method = s["exploration"]
-        if method == "vacerl" and float(cfg.causal.get("bonus_scale", 1.0)) != 1.0:
-            method = f"vacerl×{float(cfg.causal.bonus_scale):g}"
-        if method.startswith("vacerl") and cfg.causal.get("once_per_episode", False):
-            method += " 1/ep"  # causal.once_per_episode=true: a node pays once per episode
+        method = method_label(cfg)
         setting = f"n_steps {s['n_steps']}" + (f" × {s['num_envs']} envs" if s.get("num_envs", 1) > 1 else "")
         latest[(s["task"], setting, method, s["seed"])] = (s["seed"], 100 * s["eval_return"])
     for (task, setting, method, _), value in latest.items():
