@@ -36,8 +36,8 @@ VEC = ["algo.num_envs=4", "algo.n_steps=64"]  # 4 envs in one vectorised env, 25
 
 
 @pytest.mark.parametrize("method,extra", [("vacerl", []), ("attention", []), ("rnd", []), ("count", []),
-                                          ("cai", []), ("vacerl", VEC)],
-                         ids=["vacerl", "attention", "rnd", "count", "cai", "vacerl-4envs"])
+                                          ("cai", []), ("vacerl", [*VEC, "causal.once_per_episode=true"])],
+                         ids=["vacerl", "attention", "rnd", "count", "cai", "vacerl-1/ep-4envs"])
 def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method, extra):
     full = Runner(_cfg(_base(method) + extra), tmp_path / "full")
     full_summary = full.train()
@@ -55,6 +55,8 @@ def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method, extra):
         assert torch.equal(a, b), name  # the same policy, bit for bit
     if method != "rnd":
         assert str(full.transform.state_dict()) == str(resumed.transform.state_dict())
+    if extra:  # the once-per-episode flags of the 4 envs went through the checkpoint
+        assert full.transform.paid.shape == (4, full.transform.graph.num_nodes)
 
 
 def test_resume_through_the_cli_entry_point(tmp_path):
