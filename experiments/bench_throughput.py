@@ -15,6 +15,7 @@ against the same loop without it, in the same process, and prints the ratio (tar
 
     python experiments/bench_throughput.py --frames 8192 --tasks FL-4x4 MG-2
     python experiments/bench_throughput.py --transform --frames 8192 --tasks FL-4x4 MG-2
+    python experiments/bench_throughput.py --transform --once-per-episode --frames 8192 --tasks FL-4x4 MG-2
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def bench_graph(task: str, M: int, seed: int = 0) -> CausalGraph:
                                   n_actions, attention_order=False)
 
 
-def transform_ratio(task: str, frames: int, M: int) -> tuple[float, float, int]:
+def transform_ratio(task: str, frames: int, M: int, once_per_episode: bool = False) -> tuple[float, float, int]:
     """(plain PPO f/s, PPO + CausalRewardTransform f/s, tree nodes), one process, same config."""
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose(config_name="config", overrides=[
@@ -93,7 +94,7 @@ def transform_ratio(task: str, frames: int, M: int) -> tuple[float, float, int]:
         with tempfile.TemporaryDirectory() as d:
             runner = Runner(cfg, d)
             if with_transform:
-                runner.env.append_transform(CausalRewardTransform(graph))
+                runner.env.append_transform(CausalRewardTransform(graph, once_per_episode=once_per_episode))
             out.append(runner.train()["fps"])
     return (out[0] + out[2]) / 2, (out[1] + out[3]) / 2, int((graph.depth >= 1).sum())
 
@@ -135,15 +136,17 @@ def main() -> None:
     p.add_argument("--reps", type=int, default=3, help="interleaved repetitions (medians are printed)")
     p.add_argument("--transform", action="store_true", help="measure CausalRewardTransform's cost")
     p.add_argument("--M", type=int, nargs="+", default=None, help="nodes per task (default FL 8, MG 70)")
+    p.add_argument("--once-per-episode", action="store_true", help="with --transform: a node pays once per episode")
     args = p.parse_args()
     torch.set_num_threads(1)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if args.transform:
         for i, task in enumerate(args.tasks):
             M = args.M[i] if args.M else (8 if task.startswith("FL") else 70)
-            plain, with_t, in_tree = transform_ratio(task, args.frames, M)
-            log.info("%-8s M=%d (%d in the tree)  PPO %6.0f f/s  PPO+CausalRewardTransform %6.0f f/s  ratio %.3f",
-                     task, M, in_tree, plain, with_t, with_t / plain)
+            plain, with_t, in_tree = transform_ratio(task, args.frames, M, args.once_per_episode)
+            log.info("%-8s M=%d (%d in the tree)%s  PPO %6.0f f/s  PPO+CausalRewardTransform %6.0f f/s  ratio %.3f",
+                     task, M, in_tree, " once per episode" if args.once_per_episode else "", plain, with_t,
+                     with_t / plain)
         return
     for task in args.tasks:
         a = raw_env_fps(task, 20000)
