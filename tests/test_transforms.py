@@ -140,30 +140,32 @@ def test_causal_reward_once_per_episode_exact_values():
                                             1 - 2 * r0, (1 - 2 * r0) / math.sqrt(2)], abs=1e-6)
 
 
-def test_causal_reward_once_per_episode_bounds_farming_on_vectorised_envs():
+@pytest.mark.parametrize("num_envs", [1, 4])
+def test_causal_reward_once_per_episode_bounds_farming(num_envs):
     g = farm_graph()
     assert g.depth.tolist() == [0, 3, 2, 1, 4]
     t = CausalRewardTransform(g, alpha=0.2, once_per_episode=True)
-    env = make_env("FL-4x4", seed=1, num_envs=4).append_transform(t)
+    env = make_env("FL-4x4", seed=1, num_envs=num_envs).append_transform(t)
     torch.manual_seed(1)
     td = env.rollout(200, break_when_any_done=False)
-    r, done = td["next", "intrinsic_reward"].squeeze(-1), td["next", "done"].squeeze(-1)
+    r = td["next", "intrinsic_reward"].reshape(num_envs, 200)
+    done = td["next", "done"].reshape(num_envs, 200)
     assert done.sum(1).min() >= 3  # several episodes per env, each env reset on its own
     # each env's episodes: no node pays twice, so an episode's intrinsic return is at most the tree's sum
     bound = float(t.node_rewards().sum())
-    for e in range(4):
+    for e in range(num_envs):
         ends = done[e].nonzero().squeeze(-1).tolist()
         for a, b in zip([-1, *ends], [*ends, done.shape[1] - 1]):
             assert float(r[e, a + 1: b + 1].sum()) <= bound + 1e-6
             assert int((r[e, a + 1: b + 1] > 0).sum()) <= g.num_nodes - 1
-    # the same steps as a batch [4, T] through a fresh transform: identical values and counts
+    # the same steps as a batch ([T] or [4, T]) through a fresh transform: identical values and counts
     fresh = CausalRewardTransform(g, alpha=0.2, once_per_episode=True)
     plain = td.clone()
     plain["next", "reward"] = plain["next", "reward"] - td["next", "intrinsic_reward"]
     torch.testing.assert_close(fresh(plain)["next", "intrinsic_reward"], td["next", "intrinsic_reward"])
     assert fresh.counts.tolist() == t.counts.tolist()
     # Eq. 6 as written pays the wall bump at cell 0 many times in one episode
-    farm = CausalRewardTransform(g, alpha=0.2)(plain.clone())["next", "intrinsic_reward"].squeeze(-1)
+    farm = CausalRewardTransform(g, alpha=0.2)(plain.clone())["next", "intrinsic_reward"]
     assert (farm > 0).sum() > (r > 0).sum()
 
 

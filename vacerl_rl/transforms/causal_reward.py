@@ -108,11 +108,13 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         """Counts every visit of ``node`` (in order) and returns ``r+``; ``first`` (bool) marks the
         visits that may pay (``None``: all)."""
         n = node.shape[0]
-        if n == 1 and first is None:  # one env step: no sort, no scatter
+        if n == 1:  # one env step: no sort, no scatter
             k = int(node[0])
             if k < 0:
                 return torch.zeros(1)
             self.counts[k] += 1
+            if first is not None and not bool(first[0]):
+                return torch.zeros(1)
             return (self.scale * self._node_reward[k] / float(self.counts[k]) ** 0.5).reshape(1)
         hit = node >= 0
         ids = node[hit]
@@ -138,10 +140,15 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         n = node.shape[0]
         if self.paid.shape != (n, self.graph.num_nodes):  # first step, or a new number of envs
             self.paid = torch.zeros(n, self.graph.num_nodes, dtype=torch.bool)
-        rows = torch.arange(n)
-        hit = node >= 0
-        first = hit & ~self.paid[rows, node.clamp_min(0)]
-        self.paid[rows[first], node[first]] = True
+        if n == 1:  # one env: plain indexing
+            k = int(node[0])
+            first = torch.tensor([k >= 0 and not bool(self.paid[0, k])])
+            if first[0]:
+                self.paid[0, k] = True
+        else:
+            rows = torch.arange(n)
+            first = (node >= 0) & ~self.paid[rows, node.clamp_min(0)]
+            self.paid[rows[first], node[first]] = True
         self._write(next_tensordict, self._pay(node, first).reshape(lead))
         return next_tensordict
 
