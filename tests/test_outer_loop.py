@@ -82,6 +82,19 @@ def test_vacerl_rounds_write_graphs_and_rewards(tmp_path):
     assert g["depth"][0] == 0 and g["mode"] == "exact"
 
 
+def test_an_empty_tree_is_reported_and_pays_nothing(tmp_path, caplog):
+    # phi_causal 1: no sigma(eta) can pass it, so no node becomes a parent of the goal step
+    out = tmp_path / "run"
+    with caplog.at_level("WARNING", logger="vacerl_rl.runner"):
+        run(_cfg(_base("vacerl") + ["causal.phi_causal=1.0"]), out)
+    rounds = _rows(out / "rounds.csv")
+    assert len(rounds) == 3 and all(int(r["nodes"]) >= 2 and int(r["height"]) == 0 for r in rounds)
+    warned = [m for m in caplog.messages if "no node is a parent of the goal step" in m]
+    assert len(warned) == 3 and "causal.phi_causal = 1" in warned[0]
+    lines = (out / "logs" / "scalars" / "intrinsic_reward.csv").read_text().split()  # "frames,value" rows
+    assert lines and all(float(line.split(",")[1]) == 0.0 for line in lines)
+
+
 def test_no_success_yet_keeps_collecting(tmp_path):
     # MG-2 is never solved by 768 random frames: the rounds say so and the run ends normally
     out = tmp_path / "run"

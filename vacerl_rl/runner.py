@@ -289,6 +289,11 @@ class Runner:
         self._log_scalars({k: info[k] for k in ("nodes", "edges", "height", "discovery_s")}, self.frames)
         log.info("round %d at %d frames: %d episodes, %d nodes, %d edges, tree height %d, %.1f s", r,
                  self.frames, info["episodes"], info["nodes"], info["edges"], info["height"], info["discovery_s"])
+        if self.method == "vacerl" and graph.num_nodes > 1 and graph.height == 0:
+            strongest = float(torch.sigmoid(graph.eta[0, 1:]).max())
+            log.warning("round %d: no node is a parent of the goal step (the strongest has sigma(eta) = %.2f, "
+                        "causal.phi_causal = %g), so the causal tree is empty and VACERL pays no bonus until a "
+                        "later round finds one", r, strongest, float(self.cfg.causal.phi_causal))
         return info
 
     def _cai_round(self, r: int) -> dict:
