@@ -22,22 +22,28 @@ log = logging.getLogger("learning_curves")
 REPO = Path(__file__).resolve().parent.parent
 
 
-def run_dirs(row: str) -> list[Path]:
-    """The run directories of a row: ``multirun/table1_<row>/`` and its variants ``table1_<row>_<tag>/``."""
-    sweeps = [REPO / "multirun" / f"table1_{row}", *sorted((REPO / "multirun").glob(f"table1_{row}_*"))]
-    return [m.parent for s in sweeps for m in sorted(s.glob("*/metrics.csv"))]
+def run_dirs(row: str) -> list[tuple[Path, str]]:
+    """The run directories of a row and their sweep's tag: ``multirun/table1_<row>/`` (no tag) and
+    its variants ``table1_<row>_<tag>/``."""
+    base = REPO / "multirun" / f"table1_{row}"
+    sweeps = [(base, ""), *((d, d.name[len(base.name) + 1:]) for d in sorted(base.parent.glob(f"table1_{row}_*")))]
+    return [(m.parent, tag) for s, tag in sweeps for m in sorted(s.glob("*/metrics.csv"))]
 
 
 def curves(row: str) -> dict[tuple[str, int], tuple[list[tuple[int, float]], bool]]:
-    """``(method label, seed) -> (points, finished)``; a later sweep dir replaces an earlier one."""
+    """``(method label, seed) -> (points, finished)``. A VACERL run of a tagged sweep is labelled with
+    the tag too (two variants of one method stay apart); a baseline's later run replaces an earlier one."""
     out: dict[tuple[str, int], tuple[list[tuple[int, float]], bool]] = {}
-    for d in run_dirs(row):
+    for d, tag in run_dirs(row):
         cfg = OmegaConf.load(d / ".hydra" / "config.yaml")
         with open(d / "metrics.csv") as f:
             points = [(int(r["frames"]), float(r["eval_return"])) for r in csv.DictReader(f)]
         summary = d / "summary.json"
         finished = summary.exists() and "interrupted" not in json.loads(summary.read_text())
-        out[(method_label(cfg), int(cfg.seed))] = (points, finished)
+        label = method_label(cfg)
+        if tag and label.startswith("vacerl"):
+            label = f"{label} [{tag}]"
+        out[(label, int(cfg.seed))] = (points, finished)
     return out
 
 
@@ -59,7 +65,9 @@ def main() -> None:
     fig, ax = plt.subplots(figsize=(6, 3.5))
     for (method, seed), (pts, _) in sorted(data.items()):
         xs, ys = zip(*pts) if pts else ((), ())
-        ax.plot(xs, ys, marker="o", ms=3, color=colors.get(method, "k" if method != "vacerl×0.1 1/ep" else "tab:red"),
+        if method not in colors:  # a VACERL variant: the next free color
+            colors[method] = ["tab:red", "tab:olive", "tab:cyan", "tab:pink", "k"][min(len(colors) - 6, 4)]
+        ax.plot(xs, ys, marker="o", ms=3, color=colors[method],
                 alpha=0.8,
                 label=method if seed == min(s for m, s in data if m == method) else None)
     ax.set_xlabel("frames")
