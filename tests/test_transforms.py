@@ -134,6 +134,8 @@ def test_causal_reward_once_per_episode_exact_values():
     expected = [1.0, 0.0, 1 - r0, 0.0, 1 / math.sqrt(4), 1 - 2 * r0, 0.0]
     assert r.tolist() == pytest.approx(expected, abs=1e-6)
     assert t.counts.tolist() == [0, 2, 1, 4, 0]  # every visit counts in n, paid or not
+    with pytest.raises(KeyError, match="lacks"):  # no done flags: no episodes to split the batch into
+        t(td.exclude(("next", "done")))
     # as Eq. 6 as written, the same steps pay at every visit
     plain = CausalRewardTransform(g, alpha=alpha)(td.clone())["next", "intrinsic_reward"].squeeze(-1)
     assert plain.tolist() == pytest.approx([1.0, 1 / math.sqrt(2), 1 - r0, 1 / math.sqrt(3), 1 / math.sqrt(4),

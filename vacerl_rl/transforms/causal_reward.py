@@ -161,7 +161,12 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         obs, action, lead = self._flat(tensordict, time_major=True)  # lead = [T, *B]
         node = self._match(obs, action)
         bd = tensordict.batch_dims
-        done = tensordict.get(("next", "done")).reshape(*tensordict.batch_size)
+        done = tensordict.get(("next", "done"), None)
+        if done is None:
+            raise KeyError("CausalRewardTransform(once_per_episode=True) splits a batch into episodes at "
+                           "('next', 'done'), which this tensordict lacks; its keys: "
+                           f"{sorted(map(str, tensordict.keys(True, True)))}")
+        done = done.reshape(*tensordict.batch_size)
         if bd >= 2:
             done = done.movedim(bd - 1, 0)
         done = done.reshape(lead[0], -1)  # [T, B]
