@@ -34,6 +34,18 @@ def test_cli_smoke(tmp_path, task, extra):
     assert header[:4] == ["frames", "eval_return", "eval_success", "fps"]
 
 
+def test_cli_stopped_run_exits_cleanly_and_resumes(tmp_path):
+    out = tmp_path / "run"
+    base = ["task=FL-4x4", "exploration=none", "algo.n_steps=128", "frames=512", "eval.episodes=2",
+            "logger.progress=false"]
+    r = _train([*base, "stop_after_frames=256", f"hydra.run.dir={out}"], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (out / "checkpoint.pt").exists() and not (out / "summary.json").exists()
+    r = _train([f"resume={out}", f"hydra.run.dir={tmp_path / 'resume_log'}"], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert json.loads((out / "summary.json").read_text())["frames"] == 512
+
+
 def test_cli_multirun_joblib(tmp_path):
     r = _train(["-m", "seed=0,1", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "frames=256",
                 "algo.n_steps=128", "eval.episodes=2", "logger.progress=false",

@@ -62,12 +62,13 @@ def run(cfg: DictConfig, run_dir: str | os.PathLike) -> dict:
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> float:
-    """Hydra main: returns the final evaluation success (for sweepers)."""
+    """Hydra main: returns the final evaluation success (for sweepers; NaN for a run stopped early,
+    which leaves its checkpoint and exits normally)."""
     run_dir = hydra.core.hydra_config.HydraConfig.get().runtime.output_dir
     log.info("run dir: %s", run_dir)
     summary = run(cfg, run_dir)
     log.info("summary: %s", json.dumps(summary))
-    return float(summary["eval_success"])
+    return float(summary.get("eval_success", float("nan")))
 
 
 if __name__ == "__main__":
