@@ -7,6 +7,7 @@ from typing import Any
 
 import torch
 from tensordict import TensorDictBase
+from torchrl.envs.transforms.utils import _get_reset
 
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.steps import NodeIndex, obs_projection, step_vectors
@@ -187,14 +188,8 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         return tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
-        if self.paid.numel():
-            reset = tensordict.get("_reset", None) if tensordict is not None else None
-            if reset is None:
-                self.paid.zero_()
-            else:
-                reset = reset.reshape(-1) if reset.numel() == self.paid.shape[0] else reset.reshape(
-                    self.paid.shape[0], -1).any(-1)
-                self.paid[reset] = False
+        if self.paid.numel():  # torchrl's reading of the reset mask: all envs when "_reset" is absent
+            self.paid[_get_reset("_reset", tensordict).reshape(-1)] = False
         return tensordict_reset
 
     # ------------------------------------------------------------------ state
