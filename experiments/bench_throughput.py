@@ -16,6 +16,7 @@ against the same loop without it, in the same process, and prints the ratio (tar
     python experiments/bench_throughput.py --frames 8192 --tasks FL-4x4 MG-2
     python experiments/bench_throughput.py --transform --frames 8192 --tasks FL-4x4 MG-2
     python experiments/bench_throughput.py --transform --once-per-episode --frames 8192 --tasks FL-4x4 MG-2
+    python experiments/bench_throughput.py --step-cost --tasks FL-4x4 MG-2
 """
 
 from __future__ import annotations
@@ -99,6 +100,19 @@ def transform_ratio(task: str, frames: int, M: int, once_per_episode: bool = Fal
     return (out[0] + out[2]) / 2, (out[1] + out[3]) / 2, int((graph.depth >= 1).sum())
 
 
+def step_cost_us(task: str, M: int, once_per_episode: bool = False, steps: int = 200, reps: int = 5) -> float:
+    """Microseconds per ``CausalRewardTransform._step`` alone, on the steps of one random rollout (seed 0)."""
+    t = CausalRewardTransform(bench_graph(task, M), once_per_episode=once_per_episode)
+    torch.manual_seed(0)
+    td = make_env(task, seed=0).rollout(steps, break_when_any_done=False)
+    pairs = [(td[i], td[i]["next"].select("reward")) for i in range(steps)]
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        for cur, nxt in pairs:
+            t._step(cur, nxt.clone())
+    return (time.perf_counter() - t0) / (reps * steps) * 1e6
+
+
 def sb3_model(task: str, num_envs: int = 1):
     """SB3's PPO with this project's networks on ``num_envs`` envs (n_steps ``2048 / num_envs``)."""
     from stable_baselines3 import PPO
@@ -137,9 +151,16 @@ def main() -> None:
     p.add_argument("--transform", action="store_true", help="measure CausalRewardTransform's cost")
     p.add_argument("--M", type=int, nargs="+", default=None, help="nodes per task (default FL 8, MG 70)")
     p.add_argument("--once-per-episode", action="store_true", help="with --transform: a node pays once per episode")
+    p.add_argument("--step-cost", action="store_true", help="time CausalRewardTransform._step alone (µs per step)")
     args = p.parse_args()
     torch.set_num_threads(1)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    if args.step_cost:
+        for i, task in enumerate(args.tasks):
+            M = args.M[i] if args.M else (8 if task.startswith("FL") else 70)
+            log.info("%-8s M=%d  CausalRewardTransform._step: %.0f us as written, %.0f us once per episode", task, M,
+                     step_cost_us(task, M), step_cost_us(task, M, once_per_episode=True))
+        return
     if args.transform:
         for i, task in enumerate(args.tasks):
             M = args.M[i] if args.M else (8 if task.startswith("FL") else 70)
