@@ -171,6 +171,43 @@ def test_causal_reward_once_per_episode_bounds_farming(num_envs):
     assert (farm > 0).sum() > (r > 0).sum()
 
 
+def rollout_graph(task: str, K: int, seed: int = 0) -> CausalGraph:
+    """K distinct steps of a random rollout of ``task`` as nodes, chained root <- 1 <- 2 ... (depths 0..K-1)."""
+    from vacerl_rl.causal import step_vectors
+
+    env = make_env(task, seed=seed)
+    torch.manual_seed(seed)
+    td = env.rollout(2000, break_when_any_done=False)
+    n_actions = int(env.action_spec.space.n)
+    steps = torch.unique(step_vectors(td["observation"], td["action"], n_actions), dim=0)
+    steps = steps[torch.randperm(steps.shape[0])[:K]]
+    adj = torch.zeros(K, K, dtype=torch.bool)
+    adj[torch.arange(K - 1), torch.arange(1, K)] = True  # node i + 1 causes node i
+    scores = torch.cat([torch.tensor([float("inf")]), torch.linspace(1.0, 0.1, K - 1)])
+    obs_dim = steps.shape[-1] - n_actions
+    return CausalGraph.from_nodes(steps, steps[:, :obs_dim], steps[:, obs_dim:].argmax(-1), scores, adj,
+                                  "exact" if task.startswith("FL") else "obs_cos", n_actions, attention_order=False)
+
+
+@pytest.mark.parametrize("task", ["FL-4x4", "MG-2"])
+@pytest.mark.parametrize("once", [False, True])
+def test_causal_reward_one_env_step_is_bit_identical_to_batch(task, once):
+    """The unbatched ``env.step`` path (numpy scalars) against the batch path (tensors), on real
+    steps of the task: exact matching on FrozenLake, cosine matching on MiniGrid."""
+    g = rollout_graph(task, 8 if task == "FL-4x4" else 40)
+    t = CausalRewardTransform(g, once_per_episode=once)
+    env = make_env(task, seed=0).append_transform(t)
+    torch.manual_seed(1)
+    td = env.rollout(4000 if task == "FL-4x4" else 1500, break_when_any_done=False)  # FL: visits in the hundreds
+    r = td["next", "intrinsic_reward"]
+    assert int((r > 0).sum()) >= 50 and int(td["next", "done"].sum()) >= 3  # many paying steps, several episodes
+    fresh = CausalRewardTransform(g, once_per_episode=once)
+    plain = td.clone()
+    plain["next", "reward"] = plain["next", "reward"] - r
+    assert torch.equal(fresh(plain)["next", "intrinsic_reward"], r)
+    assert torch.equal(fresh.counts, t.counts)
+
+
 def test_causal_reward_once_per_episode_state_round_trip():
     g = farm_graph()
     t = CausalRewardTransform(g, once_per_episode=True)

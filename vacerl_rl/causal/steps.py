@@ -10,6 +10,7 @@ discrete actions. Three similarity modes:
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 __all__ = ["step_vectors", "obs_projection", "similarity_matrix", "NodeIndex", "match", "greedy_group",
@@ -81,6 +82,11 @@ class NodeIndex:
             self._act = self.nodes[:, -n_actions:].argmax(-1)
         else:
             self._on = (self.nodes / self.nodes.norm(dim=-1, keepdim=True).clamp_min(1e-8)).T.contiguous()
+        # numpy views of the same float32 arrays for match_one: one step costs a few µs in numpy
+        # against tens of µs of torch dispatch
+        self._np = {k: v.numpy() for k, v in (("nodes", self.nodes), ("sq", getattr(self, "_sq", None)),
+                                               ("on", getattr(self, "_on", None)),
+                                               ("act", getattr(self, "_act", None))) if v is not None}
 
     def sim(self, steps: torch.Tensor) -> torch.Tensor:
         """Boolean ``[N, K]``, as :func:`similarity_matrix`."""
@@ -100,6 +106,27 @@ class NodeIndex:
             return torch.full(steps.shape[:1], -1, dtype=torch.long)
         sim = self.sim(steps)
         return torch.where(sim.any(-1), sim.to(torch.uint8).argmax(-1), -1)
+
+    def match_one(self, step: np.ndarray) -> int:
+        """:meth:`match` of one float32 step vector ``[D]`` in numpy (the one-env ``env.step`` path).
+
+        The same float32 formulas as :meth:`sim`, so the node is the same; only a cosine within
+        float32 rounding of ``phi_sim`` could fall the other way.
+        """
+        if self.num_nodes == 0:
+            return -1
+        a = self._np
+        if self.mode == "exact":
+            hits = (step @ step + a["sq"] - 2 * (a["nodes"] @ step)) <= self._tol
+        elif self.mode == "obs_cos":
+            o = step[:-self.n_actions]
+            cos = (o @ a["on"]) / max(np.float32(np.sqrt(o @ o)), np.float32(1e-8))
+            hits = (cos > self.phi) & (a["act"] == int(step[-self.n_actions:].argmax()))
+        else:
+            cos = (step @ a["on"]) / max(np.float32(np.sqrt(step @ step)), np.float32(1e-8))
+            hits = cos > self.phi
+        k = int(hits.argmax())
+        return k if hits[k] else -1
 
 
 def match(steps: torch.Tensor, nodes: torch.Tensor, mode: str, phi_sim: float, n_actions: int | None,

@@ -85,6 +85,15 @@ class IntrinsicRewardTransform(Transform):
         if self.add_to_reward and reward is not None:
             next_td.set("reward", reward + bonus)
 
+    def _write_value(self, next_td: TensorDictBase, value: float) -> None:
+        """:meth:`_write` of one step's bonus given as a number (the unbatched ``env.step`` path)."""
+        reward = next_td.get("reward", None)
+        bonus = torch.full(reward.shape if reward is not None else (1,), value,
+                           dtype=reward.dtype if reward is not None else torch.float32)
+        next_td.set(self.out_key, bonus)
+        if self.add_to_reward and reward is not None:
+            next_td.set("reward", reward + bonus)
+
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         obs, action, lead = self._flat(tensordict, time_major=False)
         self._write(next_tensordict, self._bonus(obs, action).reshape(lead))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.envs.transforms.utils import _get_reset
@@ -67,6 +68,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         self.r_goal, self.alpha, self.scale = float(r_goal), float(alpha), float(scale)
         self.once_per_episode = bool(once_per_episode)
         self.graph: CausalGraph | None = None
+        self._k = 0  # nodes of the graph, as a plain int (a tensorclass attribute costs µs per step)
         self.counts = torch.zeros(0, dtype=torch.long)
         self.paid = torch.zeros(0, 0, dtype=torch.bool)  # [envs, nodes]: paid in the current episode
         if graph is not None:
@@ -84,6 +86,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
             if paid.numel():
                 paid = self.paid[:, old.clamp_min(0)] & (old >= 0)
         self.graph, self.counts, self.paid = graph, counts, paid
+        self._k = int(graph.num_nodes)
         # plain tensors for the per-step path (a tensorclass attribute costs tens of µs)
         spec = graph.proj_spec
         self._n_actions = int(graph.n_actions) or None
@@ -105,23 +108,54 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         n = obs.shape[0]
         return self._index.match(step_vectors(obs, action, self._n_actions, self._proj).reshape(n, -1))
 
+    def _step_vector_np(self, obs: torch.Tensor, action: torch.Tensor) -> np.ndarray:
+        """``step_vectors`` of one step, as a float32 numpy vector."""
+        o = obs.detach().numpy().ravel().astype(np.float32, copy=False)
+        if self._proj is not None:
+            o = o @ self._proj.numpy()
+        if self._n_actions is None:
+            return np.concatenate([o, action.detach().numpy().ravel().astype(np.float32, copy=False)])
+        a = np.zeros(self._n_actions, dtype=np.float32)
+        a[max(int(action.item()), 0)] = 1.0
+        return np.concatenate([o, a])
+
+    def _step_one(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        """``env.step`` of one unbatched env: the batch path's float32 arithmetic on numpy scalars and
+        views of the counts, free of torch's per-op dispatch (a few µs instead of tens)."""
+        r = np.float32(0.0)
+        if self._k:
+            k = self._index.match_one(self._step_vector_np(tensordict.get(self.obs_key),
+                                                           tensordict.get(self.action_key)))
+            if k >= 0:
+                counts = self.counts.numpy()
+                counts[k] += 1
+                pays = True
+                if self.once_per_episode:
+                    if self.paid.shape != (1, self._k):  # first step, or a new number of envs
+                        self.paid = torch.zeros(1, self._k, dtype=torch.bool)
+                    paid = self.paid.numpy()
+                    pays = not paid[0, k]
+                    paid[0, k] = True
+                if pays:
+                    r = self._r_plus(self._node_reward.numpy()[k:k + 1], counts[k:k + 1])[0]
+        self._write_value(next_tensordict, float(r))
+        return next_tensordict
+
+    def _r_plus(self, node_reward: np.ndarray, visits: np.ndarray) -> np.ndarray:
+        """``scale * r_causal / sqrt(n)`` in float32 numpy: one formula for every path, so the
+        one-env ``env.step`` path and the batch path agree to the bit (torch's vectorised sqrt can
+        differ from numpy's by an ulp)."""
+        return np.float32(self.scale) * node_reward / np.sqrt(visits.astype(np.float32))
+
     def _pay(self, node: torch.Tensor, first: torch.Tensor | None = None) -> torch.Tensor:
         """Counts every visit of ``node`` (in order) and returns ``r+``; ``first`` (bool) marks the
         visits that may pay (``None``: all)."""
         n = node.shape[0]
-        if n == 1:  # one env step: no sort, no scatter
-            k = int(node[0])
-            if k < 0:
-                return torch.zeros(1)
-            self.counts[k] += 1
-            if first is not None and not bool(first[0]):
-                return torch.zeros(1)
-            return (self.scale * self._node_reward[k] / float(self.counts[k]) ** 0.5).reshape(1)
         hit = node >= 0
         ids = node[hit]
         visits = self.counts[ids] + occurrence_rank(ids)
         self.counts += torch.bincount(ids, minlength=self.counts.numel())
-        r = self.scale * self._node_reward[ids] / visits.float().sqrt()
+        r = torch.from_numpy(self._r_plus(self._node_reward.numpy()[ids.numpy()], visits.numpy()))
         if first is not None:
             r = torch.where(first[hit], r, torch.zeros_like(r))
         bonus = torch.zeros(n)
@@ -129,27 +163,23 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         return bonus
 
     def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        if self.graph is None or self.graph.num_nodes == 0:
+        if self._k == 0:
             return torch.zeros(obs.shape[0])
         return self._pay(self._match(obs, action))
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        if not self.once_per_episode or self.graph is None or self.graph.num_nodes == 0:
+        if tensordict.batch_dims == 0:
+            return self._step_one(tensordict, next_tensordict)
+        if not self.once_per_episode or self._k == 0:
             return super()._step(tensordict, next_tensordict)
         obs, action, lead = self._flat(tensordict, time_major=False)
         node = self._match(obs, action)
         n = node.shape[0]
-        if self.paid.shape != (n, self.graph.num_nodes):  # first step, or a new number of envs
-            self.paid = torch.zeros(n, self.graph.num_nodes, dtype=torch.bool)
-        if n == 1:  # one env: plain indexing
-            k = int(node[0])
-            first = torch.tensor([k >= 0 and not bool(self.paid[0, k])])
-            if first[0]:
-                self.paid[0, k] = True
-        else:
-            rows = torch.arange(n)
-            first = (node >= 0) & ~self.paid[rows, node.clamp_min(0)]
-            self.paid[rows[first], node[first]] = True
+        if self.paid.shape != (n, self._k):  # first step, or a new number of envs
+            self.paid = torch.zeros(n, self._k, dtype=torch.bool)
+        rows = torch.arange(n)
+        first = (node >= 0) & ~self.paid[rows, node.clamp_min(0)]
+        self.paid[rows[first], node[first]] = True
         self._write(next_tensordict, self._pay(node, first).reshape(lead))
         return next_tensordict
 
@@ -157,7 +187,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         """Applies the transform to a batch ``[*B, T]`` (or a flat sample, read as one sequence)
         that has ``"next"``; with ``once_per_episode`` an episode starts at ``t = 0`` and after
         each ``("next", "done")``."""
-        if not self.once_per_episode or self.graph is None or self.graph.num_nodes == 0:
+        if not self.once_per_episode or self._k == 0:
             return super().forward(tensordict)
         obs, action, lead = self._flat(tensordict, time_major=True)  # lead = [T, *B]
         node = self._match(obs, action)
@@ -179,7 +209,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         key = (column * done.shape[0] + episode).reshape(-1)  # one id per (column, episode)
         hit = node >= 0
         first = torch.zeros_like(hit)
-        pair = key[hit] * self.graph.num_nodes + node[hit]
+        pair = key[hit] * self._k + node[hit]
         first[hit] = occurrence_rank(pair) == 1
         bonus = self._pay(node, first).reshape(lead)
         if bd >= 2:
@@ -202,7 +232,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         self.r_goal, self.alpha = float(state["r_goal"]), float(state["alpha"])
         self.scale = float(state.get("scale", 1.0))
         self.once_per_episode = bool(state.get("once_per_episode", False))
-        self.graph = None
+        self.graph, self._k = None, 0
         self.paid = torch.zeros(0, 0, dtype=torch.bool)
         if state["graph"] is not None:
             self.update_graph(CausalGraph.from_dict(state["graph"]))
