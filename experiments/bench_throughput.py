@@ -11,7 +11,11 @@ with (b)/(a) and (b)/(c).
 
 ``--transform`` instead measures the cost of VACERL's reward between discovery rounds: the PPO
 loop with a :class:`CausalRewardTransform` of ``M`` nodes (real steps of the task, a random tree)
-against the same loop without it, in the same process, and prints the ratio (target ≥ 0.9).
+against the same loop without it, in the same process, and prints the ratio (target ≥ 0.9). The
+transform writes its bonus under ``("next", "intrinsic_reward")`` but does not add it to the
+reward, so both runs take the same steps and make the same updates (checked: the same evaluation
+return); otherwise the bonus would change the episodes, and with them the number of resets,
+which costs more than the transform itself.
 
     python experiments/bench_throughput.py --frames 8192 --tasks FL-4x4 MG-2
     python experiments/bench_throughput.py --transform --frames 8192 --tasks FL-4x4 MG-2
@@ -90,13 +94,20 @@ def transform_ratio(task: str, frames: int, M: int, once_per_episode: bool = Fal
         cfg = compose(config_name="config", overrides=[
             f"task={task}", f"frames={frames}", "eval.episodes=1", "logger.progress=false", "exploration=none"])
     graph = bench_graph(task, M)
-    out = []
+    out, returns = [], []
     for with_transform in (False, True, False, True):  # interleaved, to even out machine noise
         with tempfile.TemporaryDirectory() as d:
             runner = Runner(cfg, d)
             if with_transform:
-                runner.env.append_transform(CausalRewardTransform(graph, once_per_episode=once_per_episode))
-            out.append(runner.train()["fps"])
+                # the bonus is computed and written but kept out of the reward: both runs then take
+                # the same steps (same resets, same updates), so the ratio is the transform's cost alone
+                runner.env.append_transform(CausalRewardTransform(graph, once_per_episode=once_per_episode,
+                                                                  add_to_reward=False))
+            summary = runner.train()
+            out.append(summary["fps"])
+            returns.append(summary["eval_return"])
+    if len(set(returns)) != 1:
+        raise RuntimeError(f"the runs with and without the transform diverged (eval returns {returns})")
     return (out[0] + out[2]) / 2, (out[1] + out[3]) / 2, int((graph.depth >= 1).sum())
 
 
