@@ -43,6 +43,8 @@ def curves(row: str) -> dict[tuple[str, int], tuple[list[tuple[int, float]], boo
         label = method_label(cfg)
         if tag and label.startswith("vacerl"):
             label = f"{label} [{tag}]"
+        elif cfg.task.get("noisy_tv", False):  # a baseline with the Noisy-TV action is a line of its own
+            label = f"{label} (Noisy-TV)"
         out[(label, int(cfg.seed))] = (points, finished)
     return out
 

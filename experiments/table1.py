@@ -65,7 +65,8 @@ def table(args) -> None:
         cfg = OmegaConf.load(p.parent / ".hydra" / "config.yaml")
         method = method_label(cfg)
         setting = f"n_steps {s['n_steps']}" + (f" × {s['num_envs']} envs" if s.get("num_envs", 1) > 1 else "")
-        latest[(s["task"], setting, method, s["seed"])] = (s["seed"], 100 * s["eval_return"])
+        task = s["task"] + (" Noisy-TV" if s.get("noisy_tv") else "")  # a row of its own (Fig. 2)
+        latest[(task, setting, method, s["seed"])] = (s["seed"], 100 * s["eval_return"])
     for (task, setting, method, _), value in latest.items():
         runs[(task, setting, method)].append(value)
     methods = METHODS + sorted({k[2] for k in runs if k[2] not in METHODS})
