@@ -88,14 +88,16 @@ def bench_graph(task: str, M: int, seed: int = 0) -> CausalGraph:
                                   n_actions, attention_order=False)
 
 
-def transform_ratio(task: str, frames: int, M: int, once_per_episode: bool = False) -> tuple[float, float, int]:
-    """(plain PPO f/s, PPO + CausalRewardTransform f/s, tree nodes), one process, same config."""
+def transform_ratio(task: str, frames: int, M: int, once_per_episode: bool = False,
+                    reps: int = 2) -> tuple[float, float, int]:
+    """(plain PPO f/s, PPO + CausalRewardTransform f/s, tree nodes): medians of ``reps`` interleaved
+    pairs in one process, same config."""
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose(config_name="config", overrides=[
             f"task={task}", f"frames={frames}", "eval.episodes=1", "logger.progress=false", "exploration=none"])
     graph = bench_graph(task, M)
     out, returns = [], []
-    for with_transform in (False, True, False, True):  # interleaved, to even out machine noise
+    for with_transform in (False, True) * reps:  # interleaved, to even out machine noise
         with tempfile.TemporaryDirectory() as d:
             runner = Runner(cfg, d)
             if with_transform:
@@ -108,7 +110,7 @@ def transform_ratio(task: str, frames: int, M: int, once_per_episode: bool = Fal
             returns.append(summary["eval_return"])
     if len(set(returns)) != 1:
         raise RuntimeError(f"the runs with and without the transform diverged (eval returns {returns})")
-    return (out[0] + out[2]) / 2, (out[1] + out[3]) / 2, int((graph.depth >= 1).sum())
+    return float(np.median(out[0::2])), float(np.median(out[1::2])), int((graph.depth >= 1).sum())
 
 
 def step_cost_us(task: str, M: int, once_per_episode: bool = False, steps: int = 200, reps: int = 5) -> float:
@@ -175,7 +177,7 @@ def main() -> None:
     if args.transform:
         for i, task in enumerate(args.tasks):
             M = args.M[i] if args.M else (8 if task.startswith("FL") else 70)
-            plain, with_t, in_tree = transform_ratio(task, args.frames, M, args.once_per_episode)
+            plain, with_t, in_tree = transform_ratio(task, args.frames, M, args.once_per_episode, args.reps)
             log.info("%-8s M=%d (%d in the tree)%s  PPO %6.0f f/s  PPO+CausalRewardTransform %6.0f f/s  ratio %.3f",
                      task, M, in_tree, " once per episode" if args.once_per_episode else "", plain, with_t,
                      with_t / plain)
