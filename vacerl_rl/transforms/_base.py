@@ -88,8 +88,10 @@ class IntrinsicRewardTransform(Transform):
     def _write_value(self, next_td: TensorDictBase, value: float) -> None:
         """:meth:`_write` of one step's bonus given as a number (the unbatched ``env.step`` path)."""
         reward = next_td.get("reward", None)
-        bonus = torch.full(reward.shape if reward is not None else (1,), value,
-                           dtype=reward.dtype if reward is not None else torch.float32)
+        if reward is None:
+            bonus = torch.full((1,), value, dtype=torch.float32, device=next_td.device)
+        else:
+            bonus = torch.full(reward.shape, value, dtype=reward.dtype, device=reward.device)
         next_td.set(self.out_key, bonus)
         if self.add_to_reward and reward is not None:
             next_td.set("reward", reward + bonus)

@@ -110,11 +110,11 @@ class CausalRewardTransform(IntrinsicRewardTransform):
 
     def _step_vector_np(self, obs: torch.Tensor, action: torch.Tensor) -> np.ndarray:
         """``step_vectors`` of one step, as a float32 numpy vector."""
-        o = obs.detach().numpy().ravel().astype(np.float32, copy=False)
+        o = obs.detach().cpu().numpy().ravel().astype(np.float32, copy=False)
         if self._proj is not None:
             o = o @ self._proj.numpy()
         if self._n_actions is None:
-            return np.concatenate([o, action.detach().numpy().ravel().astype(np.float32, copy=False)])
+            return np.concatenate([o, action.detach().cpu().numpy().ravel().astype(np.float32, copy=False)])
         a = np.zeros(self._n_actions, dtype=np.float32)
         a[max(int(action.item()), 0)] = 1.0
         return np.concatenate([o, a])
