@@ -13,8 +13,8 @@ with (b)/(a) and (b)/(c).
 loop with a :class:`CausalRewardTransform` of ``M`` nodes (real steps of the task, a random tree)
 against the same loop without it, in the same process, and prints the ratio (target ≥ 0.9). The
 transform writes its bonus under ``("next", "intrinsic_reward")`` but does not add it to the
-reward, so both runs take the same steps and make the same updates (checked: the same evaluation
-return); otherwise the bonus would change the episodes, and with them the number of resets,
+reward, so both runs take the same steps and make the same updates (checked: the same final
+policy weights); otherwise the bonus would change the episodes, and with them the number of resets,
 which costs more than the transform itself.
 
     python experiments/bench_throughput.py --frames 8192 --tasks FL-4x4 MG-2
@@ -96,7 +96,7 @@ def transform_ratio(task: str, frames: int, M: int, once_per_episode: bool = Fal
         cfg = compose(config_name="config", overrides=[
             f"task={task}", f"frames={frames}", "eval.episodes=1", "logger.progress=false", "exploration=none"])
     graph = bench_graph(task, M)
-    out, returns = [], []
+    out, weights = [], []
     for with_transform in (False, True) * reps:  # interleaved, to even out machine noise
         with tempfile.TemporaryDirectory() as d:
             runner = Runner(cfg, d)
@@ -105,11 +105,10 @@ def transform_ratio(task: str, frames: int, M: int, once_per_episode: bool = Fal
                 # the same steps (same resets, same updates), so the ratio is the transform's cost alone
                 runner.env.append_transform(CausalRewardTransform(graph, once_per_episode=once_per_episode,
                                                                   add_to_reward=False))
-            summary = runner.train()
-            out.append(summary["fps"])
-            returns.append(summary["eval_return"])
-    if len(set(returns)) != 1:
-        raise RuntimeError(f"the runs with and without the transform diverged (eval returns {returns})")
+            out.append(runner.train()["fps"])
+            weights.append(torch.cat([q.detach().reshape(-1) for q in runner.actor.parameters()]))
+    if not all(torch.equal(w, weights[0]) for w in weights):
+        raise RuntimeError("the runs with and without the transform diverged (their final policies differ)")
     return float(np.median(out[0::2])), float(np.median(out[1::2])), int((graph.depth >= 1).sum())
 
 
@@ -168,15 +167,18 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(1)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    def nodes(i: int, task: str) -> int:
+        return args.M[i] if args.M else (8 if task.startswith("FL") else 70)
+
     if args.step_cost:
         for i, task in enumerate(args.tasks):
-            M = args.M[i] if args.M else (8 if task.startswith("FL") else 70)
+            M = nodes(i, task)
             log.info("%-8s M=%d  CausalRewardTransform._step: %.0f us as written, %.0f us once per episode", task, M,
                      step_cost_us(task, M), step_cost_us(task, M, once_per_episode=True))
         return
     if args.transform:
         for i, task in enumerate(args.tasks):
-            M = args.M[i] if args.M else (8 if task.startswith("FL") else 70)
+            M = nodes(i, task)
             plain, with_t, in_tree = transform_ratio(task, args.frames, M, args.once_per_episode, args.reps)
             log.info("%-8s M=%d (%d in the tree)%s  PPO %6.0f f/s  PPO+CausalRewardTransform %6.0f f/s  ratio %.3f",
                      task, M, in_tree, " once per episode" if args.once_per_episode else "", plain, with_t,

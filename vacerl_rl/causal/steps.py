@@ -70,9 +70,11 @@ class NodeIndex:
         if mode not in SIM_MODES:
             raise ValueError(f"Unknown similarity mode {mode!r}; valid: {', '.join(SIM_MODES)}")
         self.nodes, self.mode, self.phi, self.n_actions = nodes.float(), mode, float(phi_sim), n_actions
+        self._nodes_np = self.nodes.numpy()  # numpy views of the same memory, for match_one
         self.num_nodes = int(nodes.shape[0])
         if mode == "exact":
             self._sq = (self.nodes * self.nodes).sum(-1)
+            self._sq_np = self._sq.numpy()
             self._tol = 1e-6 * max(1.0, float(nodes.shape[-1]))
         elif mode == "obs_cos":
             if n_actions is None:
@@ -80,13 +82,10 @@ class NodeIndex:
             o = self.nodes[:, :-n_actions]
             self._on = (o / o.norm(dim=-1, keepdim=True).clamp_min(1e-8)).T.contiguous()
             self._act = self.nodes[:, -n_actions:].argmax(-1)
+            self._on_np, self._act_np = self._on.numpy(), self._act.numpy()
         else:
             self._on = (self.nodes / self.nodes.norm(dim=-1, keepdim=True).clamp_min(1e-8)).T.contiguous()
-        # numpy views of the same float32 arrays for match_one: one step costs a few µs in numpy
-        # against tens of µs of torch dispatch
-        self._np = {k: v.numpy() for k, v in (("nodes", self.nodes), ("sq", getattr(self, "_sq", None)),
-                                               ("on", getattr(self, "_on", None)),
-                                               ("act", getattr(self, "_act", None))) if v is not None}
+            self._on_np = self._on.numpy()
 
     def sim(self, steps: torch.Tensor) -> torch.Tensor:
         """Boolean ``[N, K]``, as :func:`similarity_matrix`."""
@@ -115,15 +114,14 @@ class NodeIndex:
         """
         if self.num_nodes == 0:
             return -1
-        a = self._np
         if self.mode == "exact":
-            hits = (step @ step + a["sq"] - 2 * (a["nodes"] @ step)) <= self._tol
+            hits = (step @ step + self._sq_np - 2 * (self._nodes_np @ step)) <= self._tol
         elif self.mode == "obs_cos":
             o = step[:-self.n_actions]
-            cos = (o @ a["on"]) / max(np.float32(np.sqrt(o @ o)), np.float32(1e-8))
-            hits = (cos > self.phi) & (a["act"] == int(step[-self.n_actions:].argmax()))
+            cos = (o @ self._on_np) / max(np.float32(np.sqrt(o @ o)), np.float32(1e-8))
+            hits = (cos > self.phi) & (self._act_np == int(step[-self.n_actions:].argmax()))
         else:
-            cos = (step @ a["on"]) / max(np.float32(np.sqrt(step @ step)), np.float32(1e-8))
+            cos = (step @ self._on_np) / max(np.float32(np.sqrt(step @ step)), np.float32(1e-8))
             hits = cos > self.phi
         k = int(hits.argmax())
         return k if hits[k] else -1

@@ -77,21 +77,18 @@ class IntrinsicRewardTransform(Transform):
         n = int(torch.Size(lead).numel())
         return obs.reshape(n, *obs.shape[bd:]), action.reshape(n, *action.shape[bd:]), lead
 
-    def _write(self, next_td: TensorDictBase, bonus: torch.Tensor) -> None:
+    def _write(self, next_td: TensorDictBase, bonus: torch.Tensor | float) -> None:
+        """Writes the bonus (a tensor of the steps, or one step's number) on the reward's shape,
+        dtype and device, and adds it to the reward unless kept apart."""
         reward = next_td.get("reward", None)
-        shape = reward.shape if reward is not None else (*next_td.batch_size, 1)
-        bonus = bonus.reshape(shape).to(reward.dtype if reward is not None else torch.float32)
-        next_td.set(self.out_key, bonus)
-        if self.add_to_reward and reward is not None:
-            next_td.set("reward", reward + bonus)
-
-    def _write_value(self, next_td: TensorDictBase, value: float) -> None:
-        """:meth:`_write` of one step's bonus given as a number (the unbatched ``env.step`` path)."""
-        reward = next_td.get("reward", None)
-        if reward is None:
-            bonus = torch.full((1,), value, dtype=torch.float32, device=next_td.device)
+        if reward is not None:
+            shape, dtype, device = reward.shape, reward.dtype, reward.device
         else:
-            bonus = torch.full(reward.shape, value, dtype=reward.dtype, device=reward.device)
+            shape, dtype, device = (*next_td.batch_size, 1), torch.float32, next_td.device
+        if isinstance(bonus, float):
+            bonus = torch.full(shape, bonus, dtype=dtype, device=device)
+        else:
+            bonus = bonus.reshape(shape).to(device or bonus.device, dtype)
         next_td.set(self.out_key, bonus)
         if self.add_to_reward and reward is not None:
             next_td.set("reward", reward + bonus)

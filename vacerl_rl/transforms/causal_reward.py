@@ -138,7 +138,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
                     paid[0, k] = True
                 if pays:
                     r = self._r_plus(self._node_reward.numpy()[k:k + 1], counts[k:k + 1])[0]
-        self._write_value(next_tensordict, float(r))
+        self._write(next_tensordict, float(r))
         return next_tensordict
 
     def _r_plus(self, node_reward: np.ndarray, visits: np.ndarray) -> np.ndarray:
