@@ -8,6 +8,7 @@ defaults, entropy 0.001) on the same gymnasium env (:func:`vacerl_rl.envs.make_g
 two draw their random numbers from different streams, so only the seed statistics compare.
 
     python experiments/sb3_parity.py --task FL-8x8 --frames 35000 --n-steps 2048 --seeds 0 1 2 3 4 5 6 7 8 9
+    python experiments/sb3_parity.py --only sb3 --seeds 100 101 102   # one side only
 """
 
 from __future__ import annotations
@@ -79,13 +80,15 @@ def main() -> None:
     p.add_argument("--n-steps", type=int, default=2048)
     p.add_argument("--seeds", type=int, nargs="+", default=list(range(10)))
     p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--only", choices=("ours", "sb3"), help="run one side only")
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("vacerl_rl").setLevel(logging.WARNING)
     torch.set_num_threads(1)
-    results: dict[str, list[tuple[int, float]]] = {"ours": [], "sb3": []}
+    sides = [(name, fn) for name, fn in (("ours", ours), ("sb3", sb3)) if args.only in (None, name)]
+    results: dict[str, list[tuple[int, float]]] = {name: [] for name, _ in sides}
     for seed in args.seeds:
-        for name, fn in (("ours", ours), ("sb3", sb3)):
+        for name, fn in sides:
             results[name].append(fn(args.task, args.frames, args.n_steps, seed, args.episodes))
             log.info("seed %d  %-4s  training successes %5d  eval success %.2f", seed, name, *results[name][-1])
     for name, rs in results.items():
