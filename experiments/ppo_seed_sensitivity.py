@@ -2,7 +2,7 @@
 
 Runs ``vacerl-train exploration=none`` (the :class:`~vacerl_rl.runner.Runner` itself) seed by seed,
 with one change to where its random numbers come from, and prints the training episodes that reached
-the goal and the evaluation success per seed, then how many seeds solved the task:
+the goal and the evaluation success per seed, then how many seeds reached the goal in training:
 
 - ``base``: the run as ``vacerl-train`` makes it;
 - ``burn``: one uniform drawn from the global torch generator before training, so every action
