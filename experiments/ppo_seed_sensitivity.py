@@ -130,13 +130,13 @@ def main() -> None:
         for seed in args.seeds:
             chaos(args.task, args.frames, args.n_steps, seed)
         return
-    solved = 0
+    reached = 0
     for seed in args.seeds:
         successes, evaluation = run_one(args.variant, args.task, args.frames, args.n_steps, seed, args.episodes)
-        solved += successes > 0
+        reached += successes > 0
         log.info("%s seed %d  training successes %5d  eval success %.2f", args.variant, seed, successes, evaluation)
     log.info("%s %s %d frames n_steps %d: %d of %d seeds reached the goal in training", args.variant, args.task,
-             args.frames, args.n_steps, solved, len(args.seeds))
+             args.frames, args.n_steps, reached, len(args.seeds))
 
 
 if __name__ == "__main__":
