@@ -32,7 +32,8 @@ def run_dirs(row: str) -> list[tuple[Path, str]]:
 
 def curves(row: str) -> dict[tuple[str, int], tuple[list[tuple[int, float]], bool]]:
     """``(method label, seed) -> (points, finished)``. A VACERL run of a tagged sweep is labelled with
-    the tag too (two variants of one method stay apart); a baseline's later run replaces an earlier one."""
+    the tag too (two variants of one method stay apart), a run with the Noisy-TV action says so; a
+    baseline's later run replaces an earlier one."""
     out: dict[tuple[str, int], tuple[list[tuple[int, float]], bool]] = {}
     for d, tag in run_dirs(row):
         cfg = OmegaConf.load(d / ".hydra" / "config.yaml")
@@ -43,7 +44,7 @@ def curves(row: str) -> dict[tuple[str, int], tuple[list[tuple[int, float]], boo
         label = method_label(cfg)
         if tag and label.startswith("vacerl"):
             label = f"{label} [{tag}]"
-        elif cfg.task.get("noisy_tv", False):  # a baseline with the Noisy-TV action is a line of its own
+        if cfg.task.get("noisy_tv", False):  # any run with the Noisy-TV action is a line of its own (Fig. 2)
             label = f"{label} (Noisy-TV)"
         out[(label, int(cfg.seed))] = (points, finished)
     return out
