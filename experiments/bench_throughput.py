@@ -21,6 +21,12 @@ which costs more than the transform itself.
     python experiments/bench_throughput.py --transform --frames 8192 --tasks FL-4x4 MG-2
     python experiments/bench_throughput.py --transform --once-per-episode --frames 8192 --tasks FL-4x4 MG-2
     python experiments/bench_throughput.py --step-cost --tasks FL-4x4 MG-2
+    python experiments/bench_throughput.py --count-table
+
+``--count-table`` times :class:`SimHashCountTransform` on 8,192 batches of 16 MG-2-sized steps, all
+new codes as under the Noisy-TV (so its side table is merged into the main one 3 times), with 10^5
+and 10^6 codes already counted, against the same with an empty table, and prints the ratios (1.0:
+the cost does not grow with the table).
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ from vacerl_rl.causal import CausalGraph, step_vectors
 from vacerl_rl.envs import TASKS, make_env, make_gym_env
 from vacerl_rl.runner import Runner
 from vacerl_rl.train import CONF_DIR, run
-from vacerl_rl.transforms import CausalRewardTransform
+from vacerl_rl.transforms import CausalRewardTransform, SimHashCountTransform
 
 log = logging.getLogger("bench_throughput")
 
@@ -154,6 +160,20 @@ def sb3_fps(task: str, frames: int, num_envs: int = 1) -> float:
     return frames / (time.perf_counter() - t0)
 
 
+def count_step_us(table_size: int, steps: int = 8192, batch: int = 16, dim: int = 147, seed: int = 0) -> float:
+    """Microseconds per ``SimHashCountTransform`` call on ``batch`` fresh steps, ``table_size`` codes counted."""
+    g = torch.Generator().manual_seed(seed)
+    t = SimHashCountTransform(k=256, n_actions=7, seed=seed)
+    if table_size:
+        t.keys = torch.sort(torch.randint(0, 2 ** 55, (table_size,), generator=g)).values
+        t.key_counts = torch.ones(table_size, dtype=torch.long)
+    obs, act = torch.randn(steps, batch, dim, generator=g), torch.randint(0, 7, (steps, batch), generator=g)
+    t0 = time.perf_counter()
+    for i in range(steps):
+        t._bonus(obs[i], act[i])
+    return (time.perf_counter() - t0) / steps * 1e6
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--frames", type=int, default=8192)
@@ -164,12 +184,20 @@ def main() -> None:
     p.add_argument("--M", type=int, nargs="+", default=None, help="nodes per task (default FL 8, MG 70)")
     p.add_argument("--once-per-episode", action="store_true", help="with --transform: a node pays once per episode")
     p.add_argument("--step-cost", action="store_true", help="time CausalRewardTransform._step alone (µs per step)")
+    p.add_argument("--count-table", action="store_true", help="SimHashCountTransform's step cost against its table size")
     args = p.parse_args()
     torch.set_num_threads(1)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     def nodes(i: int, task: str) -> int:
         return args.M[i] if args.M else (8 if task.startswith("FL") else 70)
 
+    if args.count_table:
+        base = count_step_us(0)
+        for size in (10 ** 5, 10 ** 6):
+            us = count_step_us(size)
+            log.info("SimHashCountTransform, 16 new steps: %.0f us with %d codes counted, %.0f us with none, "
+                     "ratio %.2f", us, size, base, us / base)
+        return
     if args.step_cost:
         for i, task in enumerate(args.tasks):
             M = nodes(i, task)

@@ -295,6 +295,34 @@ def test_simhash_count_values_and_batch_equivalence():
     assert t2._bonus(obs[:1], act[:1]).tolist() == fresh._bonus(obs[:1], act[:1]).tolist()
 
 
+def test_simhash_counts_exact_across_side_table_flushes():
+    # a tiny side table forces many merges into the main table; every count must stay exact, and a
+    # state_dict taken with codes still in the side table must carry them
+    t = SimHashCountTransform(k=64, alpha=1.0, n_actions=None)
+    t.side_capacity = 3
+    g = torch.Generator().manual_seed(0)
+    pool = torch.randn(40, 12, generator=g)
+    seen: dict[int, int] = {}
+    for step in range(60):
+        obs = pool[torch.randint(0, 40, (int(torch.randint(1, 9, (1,), generator=g)),), generator=g)]
+        fp = t.fingerprint(obs).tolist()
+        expected = []
+        for code in fp:
+            seen[code] = seen.get(code, 0) + 1
+            expected.append(1.0 / math.sqrt(seen[code]))
+        assert t._bonus(obs, torch.zeros(obs.shape[0], 0)).tolist() == pytest.approx(expected)
+        if step == 30:
+            t._bonus(torch.randn(1, 12, generator=g), torch.zeros(1, 0))  # one fresh code, still in the side table
+            assert t._side_keys.numel() > 0
+            t2 = SimHashCountTransform(k=64, alpha=1.0, n_actions=None)
+            t2.side_capacity = 3
+            t2.load_state_dict(t.state_dict())
+            assert torch.equal(t2.count(pool, torch.zeros(40, 0)), t.count(pool, torch.zeros(40, 0)))
+            t = t2
+    assert t.count(pool, torch.zeros(40, 0)).tolist() == [seen.get(c, 0) for c in t.fingerprint(pool).tolist()]
+    assert bool((t.keys[1:] > t.keys[:-1]).all())  # the main table stays sorted and duplicate-free
+
+
 def test_simhash_merges_similar_steps_only():
     t = SimHashCountTransform(k=256, alpha=1.0, n_actions=None)
     x = torch.randn(1, 30)
