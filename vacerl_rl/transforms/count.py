@@ -81,23 +81,23 @@ class SimHashCountTransform(IntrinsicRewardTransform):
         bits = (steps.float() @ self.A.T) > 0
         return (bits.long() * self.fp_weights).sum(-1)
 
+    def _tables(self) -> tuple[tuple[torch.Tensor, torch.Tensor], ...]:
+        """The main and the side table as ``(sorted keys, counts)``; a code is in at most one of them."""
+        return (self.keys, self.key_counts), (self._side_keys, self._side_counts)
+
     def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         fp = self.fingerprint(step_vectors(obs, action, self.n_actions))
         uniq, inv = torch.unique(fp, return_inverse=True)
-        pos_m, in_main = _find(self.keys, uniq)
-        pos_s, in_side = _find(self._side_keys, uniq)
-        prior = torch.zeros_like(uniq)
-        if in_main.any():
-            prior[in_main] = self.key_counts[pos_m[in_main]]
-        if in_side.any():
-            prior[in_side] = self._side_counts[pos_s[in_side]]
-        n = prior[inv] + occurrence_rank(inv)
         batch_counts = torch.bincount(inv, minlength=uniq.numel())
-        if in_main.any():
-            self.key_counts[pos_m[in_main]] += batch_counts[in_main]
-        if in_side.any():
-            self._side_counts[pos_s[in_side]] += batch_counts[in_side]
-        new = ~(in_main | in_side)
+        prior = torch.zeros_like(uniq)
+        new = torch.ones_like(uniq, dtype=torch.bool)
+        for keys, counts in self._tables():
+            pos, found = _find(keys, uniq)
+            if found.any():
+                prior[found] = counts[pos[found]]
+                counts[pos[found]] += batch_counts[found]  # in place: the table's own tensor
+                new &= ~found
+        n = prior[inv] + occurrence_rank(inv)
         if new.any():
             self._side_keys, self._side_counts = _merge(self._side_keys, self._side_counts, uniq[new],
                                                         batch_counts[new])
@@ -115,7 +115,7 @@ class SimHashCountTransform(IntrinsicRewardTransform):
         """Current counts of the given steps (read only)."""
         fp = self.fingerprint(step_vectors(obs, action, self.n_actions))
         out = torch.zeros_like(fp)
-        for keys, counts in ((self.keys, self.key_counts), (self._side_keys, self._side_counts)):
+        for keys, counts in self._tables():
             pos, found = _find(keys, fp)
             if found.any():
                 out[found] = counts[pos[found]]
