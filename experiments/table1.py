@@ -105,11 +105,14 @@ def main() -> None:
     r = sub.add_parser("run")
     r.add_argument("--row", choices=sorted(ROWS), required=True)
     r.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    r.add_argument("--methods", nargs="+", default=METHODS)
-    r.add_argument("--algos", nargs="+", default=list(ALGOS))
+    # choices: a Hydra override written after these flags is read as one of their values, and fails here
+    # with the valid names instead of as a malformed override inside the sweep
+    r.add_argument("--methods", nargs="+", default=METHODS, choices=METHODS)
+    r.add_argument("--algos", nargs="+", default=list(ALGOS), choices=list(ALGOS))
     r.add_argument("--jobs", type=int, default=2)
     r.add_argument("--tag", default="", help="sweep into multirun/table1_<row>_<tag> (a variant of a row)")
-    r.add_argument("extra", nargs="*", help="further Hydra overrides")
+    r.add_argument("extra", nargs="*", help="further Hydra overrides (before the flags: "
+                   "run --row mg2 algo.num_envs=16 --seeds 0)")
     sub.add_parser("table")
     args = p.parse_args()
     run(args) if args.cmd == "run" else table(args)
