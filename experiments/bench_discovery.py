@@ -5,18 +5,28 @@
 
     python experiments/bench_discovery.py --case a
     python experiments/bench_discovery.py --case b --T 1      # one alternation, to extrapolate
+
+``--phase1-buckets`` times Phase 1 alone (StepTransformer training and attention scores) with
+length-bucketed mini-batches against uniformly shuffled ones, interleaved in one process, on (c) a
+buffer shaped like a late MG-2 round: 500 successful episodes of 24 to 498 steps, log-uniform
+(median about 110; a real round-2 buffer of MG-2 had median 103, 10% above 306):
+
+    python experiments/bench_discovery.py --phase1-buckets --epochs 2 --reps 2
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 import resource
+import statistics
 import time
 
 import torch
 
 from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
+from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer
 
 log = logging.getLogger("bench_discovery")
 
@@ -41,14 +51,50 @@ def buffer(case: str):
     return TensorDict({"observation": obs, "action": act, "mask": mask}, batch_size=[E, L]), 7, "obs_cos", 70
 
 
+def late_mg2_buffer(E: int = 500, L: int = 498):
+    """(c): ``E`` episodes of MiniGrid-like steps, lengths log-uniform in [24, L]."""
+    g = torch.Generator().manual_seed(0)
+    vocab = torch.randint(0, 11, (60, 147), generator=g).float()
+    obs = vocab[torch.randint(0, 60, (E, L), generator=g)]
+    act = torch.nn.functional.one_hot(torch.randint(0, 7, (E, L), generator=g), 7).float()
+    u = torch.rand(E, generator=g)
+    lengths = torch.exp(math.log(24) + u * (math.log(L) - math.log(24))).long().clamp(24, L)
+    return torch.cat([obs, act], -1), lengths
+
+
+def phase1_buckets(epochs: int, reps: int) -> None:
+    steps, lengths = late_mg2_buffer()
+    times: dict[bool, list[float]] = {True: [], False: []}
+    for rep in range(reps):
+        for buckets in (False, True):
+            torch.manual_seed(rep)
+            tf = StepTransformer(steps.shape[-1], max_len=steps.shape[1])
+            t0 = time.perf_counter()
+            losses = train_step_transformer(tf, steps, lengths, epochs, 32, 1e-3,
+                                            torch.Generator().manual_seed(rep), buckets)
+            attention_scores(tf, steps, lengths, source="decoder", length_buckets=buckets)
+            times[buckets].append(time.perf_counter() - t0)
+            log.info("rep %d  buckets=%s  %.1fs  last loss %.4f", rep, buckets, times[buckets][-1], losses[-1])
+    plain, bucketed = statistics.median(times[False]), statistics.median(times[True])
+    log.info("case c (500 episodes, 24-498 steps): phase 1 at %d epochs, medians of %d: uniform batches %.1fs  "
+             "length buckets %.1fs  ratio %.2f (%.1fx faster)", epochs, reps, plain, bucketed, bucketed / plain,
+             plain / bucketed)
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--case", choices=["a", "b"], default="a")
     p.add_argument("--T", type=int, default=10)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--phase1-buckets", action="store_true", help="Phase 1 alone on case (c), buckets against none")
+    p.add_argument("--epochs", type=int, default=2, help="StepTransformer epochs for --phase1-buckets")
+    p.add_argument("--reps", type=int, default=2, help="interleaved pairs for --phase1-buckets")
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(args.threads)
+    if args.phase1_buckets:
+        phase1_buckets(args.epochs, args.reps)
+        return
     eps, n_actions, mode, M = buffer(args.case)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600), n_actions, seed=0)
     t0 = time.perf_counter()

@@ -178,3 +178,39 @@ def test_real_mg2_episodes_through_the_stage():
     assert MINIGRID_ACTIONS[int(g.actions[0])] == "pickup"  # the goal step picks up the box
     assert 2 <= g.num_nodes <= 12 and [int(x) for x in g.obs_shape] == [7, 7, 3]
     assert (eps["causal", "node"][m] >= -1).all()
+
+
+def test_phase1_length_buckets_cover_each_episode_once_and_cut_padding():
+    from vacerl_rl.causal.attention import _batches
+
+    src_len = torch.randint(1, 500, (203,), generator=torch.Generator().manual_seed(0))
+    plain = _batches(src_len, 32, False, torch.Generator().manual_seed(1))
+    # the releases before buckets: one uniform shuffle, cut in order
+    assert torch.equal(torch.cat(plain), torch.randperm(203, generator=torch.Generator().manual_seed(1)))
+    bucketed = _batches(src_len, 32, True, torch.Generator().manual_seed(1))
+    assert sorted(torch.cat(bucketed).tolist()) == list(range(203))  # every episode once per epoch
+    assert sorted(map(len, bucketed)) == sorted(map(len, plain))
+    # each batch holds a contiguous run of lengths, so it pads far less than a uniform batch
+    padded = [sum(int(src_len[b].max()) * len(b) for b in bs) for bs in (plain, bucketed)]
+    assert padded[1] < 0.6 * padded[0]
+    spans = sorted((int(src_len[b].min()), int(src_len[b].max())) for b in bucketed)
+    assert all(hi <= lo2 for (_, hi), (lo2, _) in zip(spans, spans[1:]))
+    # a new epoch (the generator moved on) mixes the ties and the batch order differently
+    gen = torch.Generator().manual_seed(1)
+    first, second = _batches(src_len, 32, True, gen), _batches(src_len, 32, True, gen)
+    assert [b.tolist() for b in first] != [b.tolist() for b in second]
+
+
+def test_phase1_length_buckets_leave_attention_scores_per_episode():
+    from vacerl_rl.causal.attention import StepTransformer, attention_scores
+
+    g = torch.Generator().manual_seed(0)
+    steps = torch.randn(37, 60, 12, generator=g)
+    lengths = torch.randint(1, 61, (37,), generator=g)
+    torch.manual_seed(0)
+    tf = StepTransformer(12, max_len=60).eval()
+    for source in ("encoder", "decoder"):
+        a = attention_scores(tf, steps, lengths, batch_size=8, source=source, length_buckets=True)
+        b = attention_scores(tf, steps, lengths, batch_size=8, source=source, length_buckets=False)
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+        assert (a[torch.arange(60)[None] >= (lengths - 1).clamp_min(1)[:, None]] == 0).all()

@@ -102,6 +102,7 @@ class CausalConfig:
     sparsity: float = 0.05
     tf_epochs: int = 20
     tf_batch: int = 32
+    tf_length_buckets: bool = True
     attention_order: bool = True
     early_stop_tol: float = 0.0
     buffer_capacity: int = 500

@@ -100,21 +100,42 @@ def _sources(steps: torch.Tensor, lengths: torch.Tensor) -> tuple[torch.Tensor, 
     return src, pad, target
 
 
+def _batches(src_len: torch.Tensor, batch_size: int, length_buckets: bool,
+             generator: torch.Generator | None) -> list[torch.Tensor]:
+    """One epoch's mini-batches of episode indices.
+
+    ``length_buckets=False``: a uniform shuffle cut into batches. ``True``: the shuffle, stably
+    sorted by source length and cut into batches, whose order is shuffled again; every episode is
+    still seen once per epoch, but a batch pads to about its own length rather than to the
+    longest episode in the buffer (attention costs the square of it).
+    """
+    n = src_len.shape[0]
+    perm = torch.randperm(n, generator=generator)
+    if not length_buckets:
+        return list(perm.split(batch_size))
+    perm = perm[torch.argsort(src_len[perm], stable=True)]
+    batches = perm.split(batch_size)
+    return [batches[i] for i in torch.randperm(len(batches), generator=generator).tolist()]
+
+
 def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths: torch.Tensor,
                            epochs: int, batch_size: int, lr: float,
-                           generator: torch.Generator | None = None) -> list[float]:
-    """Trains on all episodes in shuffled padded mini-batches; returns the mean loss per epoch."""
+                           generator: torch.Generator | None = None, length_buckets: bool = True) -> list[float]:
+    """Trains on all episodes in shuffled padded mini-batches; returns the mean loss per epoch.
+
+    ``length_buckets``: mini-batches of episodes of similar length (see :func:`_batches`; False
+    gives the uniformly shuffled batches of releases before it, and their numbers).
+    """
     src, pad, target = _sources(steps, lengths)
+    src_len = (~pad).sum(-1)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     model.train()
     n = src.shape[0]
     losses = []
     for _ in range(epochs):
-        perm = torch.randperm(n, generator=generator)
         total = 0.0
-        for start in range(0, n, batch_size):
-            idx = perm[start:start + batch_size]
-            width = int((~pad[idx]).sum(-1).max())
+        for idx in _batches(src_len, batch_size, length_buckets, generator):
+            width = int(src_len[idx].max())
             pred = model(src[idx, :width], pad[idx, :width])
             loss = nn.functional.mse_loss(pred, target[idx])
             opt.zero_grad(set_to_none=True)
@@ -127,12 +148,18 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
 
 
 def attention_scores(model: StepTransformer, steps: torch.Tensor, lengths: torch.Tensor,
-                     batch_size: int = 64, source: str = "encoder") -> torch.Tensor:
-    """``a_s`` of every source step, ``[E, L]`` (0 for padding and for each episode's last step)."""
+                     batch_size: int = 64, source: str = "encoder", length_buckets: bool = True) -> torch.Tensor:
+    """``a_s`` of every source step, ``[E, L]`` (0 for padding and for each episode's last step).
+
+    ``length_buckets``: episodes go through in batches sorted by length, so each pads to about its
+    own length (False: in buffer order, as before). In eval mode an episode's scores do not depend
+    on its batch, up to float rounding.
+    """
     src, pad, _ = _sources(steps, lengths)
+    src_len = (~pad).sum(-1)
     out = torch.zeros(steps.shape[:2])
-    for start in range(0, src.shape[0], batch_size):
-        sl = slice(start, start + batch_size)
-        width = int((~pad[sl]).sum(-1).max())
-        out[sl, :width] = model.attention(src[sl, :width], pad[sl, :width], source)
+    order = torch.argsort(src_len, stable=True) if length_buckets else torch.arange(src_len.shape[0])
+    for idx in order.split(batch_size):
+        width = int(src_len[idx].max())
+        out[idx, :width] = model.attention(src[idx, :width], pad[idx, :width], source)
     return out

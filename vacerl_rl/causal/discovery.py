@@ -33,6 +33,8 @@ class CausalDiscoveryConfig:
         lr_tf: StepTransformer learning rate.
         tf_epochs: passes of the StepTransformer over the buffer.
         tf_batch: episodes per StepTransformer mini-batch.
+        tf_length_buckets: mini-batches of episodes of similar length, so a batch pads to its own
+            length (False: uniformly shuffled batches, as before; same epochs either way).
         attention_source: ``"decoder"`` (cross-attention from the query; default, see README) or
             ``"encoder"`` (last encoder layer, from the last real position).
         lr_delta: Adam learning rate of the functional model.
@@ -62,6 +64,7 @@ class CausalDiscoveryConfig:
     lr_tf: float = 1e-3
     tf_epochs: int = 20
     tf_batch: int = 32
+    tf_length_buckets: bool = True
     attention_source: str = "decoder"
     lr_delta: float = 5e-3
     lr_eta: float = 5e-3
@@ -211,8 +214,10 @@ class CausalDiscovery(TensorDictModuleBase):
             t0 = time.perf_counter()
             if self._tf is None or not cfg.warm_start or self._tf.embed.in_features != Dm or self._tf.max_len < L:
                 self._tf = StepTransformer(Dm, max_len=max(L, 1))
-            losses = train_step_transformer(self._tf, steps, lengths, cfg.tf_epochs, cfg.tf_batch, cfg.lr_tf, gen)
-            scores = attention_scores(self._tf, steps, lengths, source=cfg.attention_source)
+            losses = train_step_transformer(self._tf, steps, lengths, cfg.tf_epochs, cfg.tf_batch, cfg.lr_tf, gen,
+                                            cfg.tf_length_buckets)
+            scores = attention_scores(self._tf, steps, lengths, source=cfg.attention_source,
+                                      length_buckets=cfg.tf_length_buckets)
             node_steps, node_scores = self._nodes(steps, lengths, scores)
             K = node_steps.shape[0]
             node = torch.full((E, L), -1, dtype=torch.long)
