@@ -90,3 +90,17 @@ def test_defaults_follow_the_paper():
     assert cfg.algo.ent_coef == 0.001 and cfg.algo.n_steps == 2048 and cfg.algo.batch_size == 64
     assert cfg.eval.episodes == 50
     assert (cfg.causal.T, cfg.causal.F_s, cfg.causal.Q_s, cfg.causal.phi_causal) == (10, 600, 600, 0.7)
+
+
+def test_resume_keeps_the_behaviour_of_a_checkpoint_older_than_a_key():
+    from omegaconf import OmegaConf
+
+    from vacerl_rl.train import saved_config
+
+    cfg = OmegaConf.to_container(_compose([]), resolve=True)
+    assert cfg["causal"]["tf_length_buckets"] is True  # new runs: Phase 1 batches by length
+    old = {**cfg, "causal": {k: v for k, v in cfg["causal"].items() if k != "tf_length_buckets"}}
+    assert saved_config({"cfg": old}).causal.tf_length_buckets is False  # started before the key
+    assert saved_config({"cfg": cfg}).causal.tf_length_buckets is True
+    cfg["causal"]["tf_length_buckets"] = False
+    assert saved_config({"cfg": cfg}).causal.tf_length_buckets is False

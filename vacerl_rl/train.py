@@ -26,13 +26,27 @@ from omegaconf import DictConfig, OmegaConf
 from vacerl_rl.config import register_configs
 from vacerl_rl.runner import CHECKPOINT, Runner
 
-__all__ = ["main", "run"]
+__all__ = ["main", "run", "saved_config", "KEYS_ADDED_LATER"]
 
 log = logging.getLogger(__name__)
 
 CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
 
 register_configs()
+
+#: config keys added after runs were started, with the behaviour such a run had before them: a run
+#: resumed from an older checkpoint keeps it, so it still ends with the numbers of an uninterrupted run
+KEYS_ADDED_LATER = {("causal", "tf_length_buckets"): False}
+
+
+def saved_config(ckpt: dict) -> DictConfig:
+    """The config a checkpoint was written with, with :data:`KEYS_ADDED_LATER` filled in where it
+    predates them."""
+    saved = OmegaConf.create(ckpt["cfg"])
+    for (group, key), before in KEYS_ADDED_LATER.items():
+        if group in saved and key not in saved[group]:
+            saved[group][key] = before
+    return saved
 
 
 def run(cfg: DictConfig, run_dir: str | os.PathLike) -> dict:
@@ -48,7 +62,7 @@ def run(cfg: DictConfig, run_dir: str | os.PathLike) -> dict:
         ckpt = run_dir / CHECKPOINT
         if not ckpt.exists():
             raise FileNotFoundError(f"resume={resume!r}: no {CHECKPOINT} in that directory")
-        saved = OmegaConf.create(torch.load(ckpt, weights_only=False)["cfg"])
+        saved = saved_config(torch.load(ckpt, weights_only=False))
         # the run continues with its own config; only the interruption aid may change
         saved.stop_after_frames = cfg.stop_after_frames
         saved.resume = str(resume)
