@@ -9,7 +9,7 @@
 ``--phase1-buckets`` times Phase 1 alone (StepTransformer training and attention scores) with
 length-bucketed mini-batches against uniformly shuffled ones, interleaved in one process, on (c) a
 buffer shaped like a late MG-2 round: 500 successful episodes of 24 to 498 steps, log-uniform
-(median about 110; a real round-2 buffer of MG-2 had median 103, 10% above 306):
+(median about 110; the buffer of an MG-2 Noisy-TV run near 1.0M frames had median 103, 10% above 306):
 
     python experiments/bench_discovery.py --phase1-buckets --epochs 2 --reps 2
 """
