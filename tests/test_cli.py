@@ -104,3 +104,23 @@ def test_resume_keeps_the_behaviour_of_a_checkpoint_older_than_a_key():
     assert saved_config({"cfg": cfg}).causal.tf_length_buckets is True
     cfg["causal"]["tf_length_buckets"] = False
     assert saved_config({"cfg": cfg}).causal.tf_length_buckets is False
+
+
+def test_every_config_file_ships_in_the_wheel():
+    """``vacerl-train`` reads ``vacerl_rl/conf`` (a link to ``conf/``); the wheel carries only the
+    files the package-data globs in pyproject.toml match, so a config nested deeper than they reach
+    would be missing from a non-editable install."""
+    import fnmatch
+
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+
+
+    root = Path(__file__).resolve().parent.parent
+    assert Path(CONF_DIR).resolve() == (root / "conf").resolve()
+    globs = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"][
+        "vacerl_rl.conf"]
+    files = [p.relative_to(CONF_DIR).as_posix() for p in Path(CONF_DIR).rglob("*") if p.is_file()
+             and "__pycache__" not in p.parts]
+    assert "config.yaml" in files and len(files) > 20
+    missed = [f for f in files if not any(fnmatch.fnmatch(f, g) and f.count("/") == g.count("/")
+                                          for g in globs)]
+    assert not missed, f"not matched by pyproject package-data {globs}: {missed}"

@@ -30,7 +30,8 @@ __all__ = ["main", "run", "saved_config", "KEYS_ADDED_LATER"]
 
 log = logging.getLogger(__name__)
 
-CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
+#: the Hydra config tree: ``vacerl_rl/conf`` links to the repository's top-level ``conf/`` and ships in the wheel
+CONF_DIR = str(Path(__file__).resolve().parent / "conf")
 
 register_configs()
 
