@@ -20,6 +20,8 @@ from table1 import method_label  # experiments/ is on sys.path when this runs as
 
 log = logging.getLogger("learning_curves")
 REPO = Path(__file__).resolve().parent.parent
+#: the eval return the summary calls solved
+SOLVED = 0.9
 
 
 def run_dirs(row: str) -> list[tuple[Path, str]]:
@@ -65,18 +67,24 @@ def main() -> None:
 
     colors = {"none": "tab:gray", "count": "tab:blue", "rnd": "tab:orange", "attention": "tab:purple",
               "cai": "tab:brown", "vacerl": "tab:green"}
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    for (method, seed), (pts, _) in sorted(data.items()):
-        xs, ys = zip(*pts) if pts else ((), ())
-        if method not in colors:  # a VACERL variant: the next free color
-            colors[method] = ["tab:red", "tab:olive", "tab:cyan", "tab:pink", "k"][min(len(colors) - 6, 4)]
-        ax.plot(xs, ys, marker="o", ms=3, color=colors[method],
-                alpha=0.8,
-                label=method if seed == min(s for m, s in data if m == method) else None)
-    ax.set_xlabel("frames")
-    ax.set_ylabel("eval return (50 episodes)")
-    ax.set_title(f"{args.row}: one line per seed")
-    ax.legend()
+    tv = " (Noisy-TV)"
+    panels = [p for p in (False, True) if any(m.endswith(tv) == p for m, _ in data)]
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 3.5), squeeze=False)
+    for ax, noisy in zip(axes[0], panels):
+        for (method, seed), (pts, _) in sorted(data.items()):
+            if method.endswith(tv) != noisy:
+                continue
+            base = method.removesuffix(tv)
+            key = base.replace("[noisytv_", "[")  # one variant, one color in both panels
+            xs, ys = zip(*pts) if pts else ((), ())
+            if key not in colors:  # a VACERL variant: the next free color
+                colors[key] = ["tab:red", "tab:olive", "tab:cyan", "tab:pink", "k"][min(len(colors) - 6, 4)]
+            ax.plot(xs, ys, marker="o", ms=3, color=colors[key], alpha=0.8,
+                    label=base if seed == min(s for m, s in data if m == method) else None)
+        ax.set_xlabel("frames")
+        ax.set_ylabel("eval return (50 episodes)")
+        ax.set_title(f"{args.row}{' with Noisy-TV' if noisy else ''}: one line per seed")
+        ax.legend(fontsize=7)
     fig.tight_layout()
     results = REPO / "experiments" / "results"
     fig.savefig(results / f"{args.row}_curves.png", dpi=120)
@@ -86,6 +94,17 @@ def main() -> None:
     for (method, seed), (pts, finished) in sorted(data.items()):
         lines.append(f"| {method} | {seed} | {'yes' if finished else 'no'} | "
                      + ", ".join(f"{f // 1000}k: {r:.2f}" for f, r in pts) + " |")
+    lines += ["", "Per method: the last evaluation of each seed (its frames; * = finished) and the first "
+              f"evaluation at or above {SOLVED} return (- = never).", "",
+              "| method | seeds (finished) | last return per seed | first at or above " f"{SOLVED} |",
+              "|---|---|---|---|"]
+    for method in sorted({m for m, _ in data}):
+        runs = sorted((seed, *data[(method, seed)]) for m, seed in data if m == method)
+        last = ", ".join(f"s{seed} {pts[-1][1]:.2f} ({pts[-1][0] // 1000}k{'*' if done else ''})"
+                         for seed, pts, done in runs if pts)
+        first = ", ".join(f"s{seed} " + next((f"{f // 1000}k" for f, r in pts if r >= SOLVED), "-")
+                          for seed, pts, _ in runs)
+        lines.append(f"| {method} | {len(runs)} ({sum(done for _, _, done in runs)}) | {last} | {first} |")
     (results / f"{args.row}_curves.md").write_text("\n".join(lines) + "\n")
     log.info("\n".join(lines))
 
