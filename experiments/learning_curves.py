@@ -96,7 +96,7 @@ def main() -> None:
                      + ", ".join(f"{f // 1000}k: {r:.2f}" for f, r in pts) + " |")
     lines += ["", "Per method: the last evaluation of each seed (its frames; * = finished) and the first "
               f"evaluation at or above {SOLVED} return (- = never).", "",
-              "| method | seeds (finished) | last return per seed | first at or above " f"{SOLVED} |",
+              f"| method | seeds (finished) | last return per seed | first at or above {SOLVED} |",
               "|---|---|---|---|"]
     for method in sorted({m for m, _ in data}):
         runs = sorted((seed, *data[(method, seed)]) for m, seed in data if m == method)
