@@ -1,26 +1,41 @@
-"""Structured-config schemas registered with Hydra's ConfigStore (DESIGN section 7).
+"""The Hydra schemas of ``vacerl-train``, registered with Hydra's ConfigStore (docs/design.md, "Config").
 
-Every YAML file under ``conf/`` is validated against these dataclasses: an unknown key or a value
-of the wrong type fails at start with a message that names it.
+Each config group's schema is the dataclass the code itself takes, written once:
+
+| group | schema | selects |
+|---|---|---|
+| ``task`` | :class:`TaskConfig` | the task id and how its env is built |
+| ``algo`` | :class:`~vacerl_rl.algos.ppo.PPOConfig` | ``algo=ppo`` (``ppo_small``: shorter rollouts) |
+| ``exploration`` | one dataclass per method (:data:`vacerl_rl.exploration.EXPLORATIONS`) | ``exploration=<name>`` |
+| ``causal`` | :class:`~vacerl_rl.causal.CausalDiscoveryConfig` | the discovery stage |
+| ``schedule`` | :class:`~vacerl_rl.exploration.ScheduleConfig` | H_s, T_s, the buffer size |
+
+YAML files under ``conf/`` hold only what differs from these defaults. An unknown key or a value of
+the wrong type fails when the config is composed; an out-of-range value fails when the run starts
+(:func:`to_objects`), each with a message that names it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from vacerl_rl._checks import check
+from vacerl_rl.algos.ppo import PPOConfig
+from vacerl_rl.causal import CausalDiscoveryConfig
+from vacerl_rl.exploration import EXPLORATIONS, ScheduleConfig
 
 __all__ = [
     "TaskConfig",
-    "AlgoConfig",
-    "ExplorationConfig",
-    "CausalConfig",
     "LoggerConfig",
     "EvalConfig",
     "CheckpointConfig",
     "TrainConfig",
     "register_configs",
+    "to_objects",
 ]
 
 
@@ -36,87 +51,9 @@ class TaskConfig:
 
 
 @dataclass
-class AlgoConfig:
-    """PPO hyperparameters (stable-baselines3 defaults, entropy 0.001)."""
-
-    name: str = "ppo"
-    num_envs: int = 1
-    n_steps: int = 2048
-    batch_size: int = 64
-    n_epochs: int = 10
-    lr: float = 3e-4
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.001
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    normalize_advantage: bool = True
-    hidden: int = 64
-
-
-@dataclass
-class ExplorationConfig:
-    """The exploration bonus: ``none | count | rnd | attention | cai | vacerl`` (DESIGN section 6).
-
-    ``alpha`` scales every bonus (the paper uses 0.001 throughout); ``simhash_k`` is the SimHash
-    width of ``count``; ``rnd_*`` the predictor's Adam rate and passes per batch; ``cai_*`` the
-    width, training passes and window (most recent steps) of CAI's MLP.
-    """
-
-    name: str = "none"
-    alpha: float = 0.001
-    simhash_k: int = 256
-    rnd_lr: float = 1e-4
-    rnd_epochs: int = 4
-    cai_hidden: int = 64
-    cai_epochs: int = 20
-    cai_window: int = 20000
-
-
-@dataclass
-class CausalConfig:
-    """Causal discovery (paper Table A.1 defaults; M / H_s / T_s per task).
-
-    These keys are the CLI contract of DESIGN section 7; the runner maps them onto
-    :class:`~vacerl_rl.causal.CausalDiscoveryConfig`. ``mode`` is the ``is_sim`` rule (``None``:
-    ``exact`` for FrozenLake, ``obs_cos`` for the other discrete tasks).
-    """
-
-    M: int = 8
-    head_frames: int = 2000
-    rebuild_every: int = 2000
-    phi_sim: float = 0.9
-    phi_causal: float = 0.7
-    alpha: float = 0.001
-    bonus_scale: float = 1.0
-    once_per_episode: bool = False
-    r_goal: float = 1.0
-    T: int = 10
-    F_s: int = 600
-    Q_s: int = 600
-    lr_tf: float = 1e-3
-    lr_delta: float = 5e-3
-    lr_eta: float = 5e-3
-    H: int = 20
-    sparsity: float = 0.05
-    tf_epochs: int = 20
-    tf_batch: int = 32
-    tf_length_buckets: bool = True
-    attention_order: bool = True
-    early_stop_tol: float = 0.0
-    buffer_capacity: int = 500
-    warm_start: bool = False
-    mode: Optional[str] = None
-    min_support: int = 2
-    attention_source: str = "decoder"
-    scm_batch: int = 256
-    scm_struct_batch: int = 64
-
-
-@dataclass
 class LoggerConfig:
-    """Where metrics go. CSV always; TensorBoard / wandb on request."""
+    """Where metrics go: CSV always; TensorBoard (``pip install tensorboard``) and wandb
+    (``pip install wandb``) on request."""
 
     tensorboard: bool = False
     wandb: bool = False
@@ -133,22 +70,37 @@ class EvalConfig:
     every: int = 0
     deterministic: bool = False
 
+    def __post_init__(self) -> None:
+        check("eval.episodes", self.episodes, int(self.episodes) >= 1, "an integer >= 1")
+        check("eval.every", self.every, int(self.every) >= 0, "an integer >= 0 (0: only at the end)")
+
 
 @dataclass
 class CheckpointConfig:
-    """Checkpoint every ``every`` frames (0: only on interruption and at the end)."""
+    """Checkpoint every ``every`` frames (0: only on interruption)."""
 
     every: int = 0
+
+    def __post_init__(self) -> None:
+        check("checkpoint.every", self.every, int(self.every) >= 0, "an integer >= 0 (0: only on interruption)")
 
 
 @dataclass
 class TrainConfig:
-    """Top-level config of ``vacerl-train``."""
+    """Top-level config of ``vacerl-train``.
+
+    Attributes:
+        frames: environment frames in all, head frames included (rounded up to whole batches).
+        resume: a run directory holding ``checkpoint.pt`` to continue (a finished run is left as it is).
+        stop_after_frames: stop (with a checkpoint) once this many frames are done, as an
+            interruption would.
+    """
 
     task: TaskConfig = field(default_factory=TaskConfig)
-    algo: AlgoConfig = field(default_factory=AlgoConfig)
-    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
-    causal: CausalConfig = field(default_factory=CausalConfig)
+    algo: Any = MISSING
+    exploration: Any = MISSING
+    causal: CausalDiscoveryConfig = field(default_factory=CausalDiscoveryConfig)
+    schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
@@ -157,12 +109,31 @@ class TrainConfig:
     device: str = "cpu"
     torch_threads: int = 1
     resume: Optional[str] = None
-    stop_after_frames: Optional[int] = None  # testing aid: simulate an interruption
+    stop_after_frames: Optional[int] = None
+
+    def __post_init__(self) -> None:
+        check("frames", self.frames, int(self.frames) >= 1, "an integer >= 1 (environment frames in all)")
+        check("seed", self.seed, int(self.seed) >= 0, "an integer >= 0")
+        check("torch_threads", self.torch_threads, int(self.torch_threads) >= 1, "an integer >= 1")
+        if self.stop_after_frames is not None:
+            check("stop_after_frames", self.stop_after_frames, int(self.stop_after_frames) >= 1,
+                  "an integer >= 1, or null")
 
 
 def register_configs() -> None:
-    """Registers the ``base_config`` schema that ``conf/config.yaml`` extends.
+    """Registers ``base_config`` (the schema ``conf/config.yaml`` extends) and every group's
+    schema: ``algo/ppo``, ``exploration/<name>`` for each method, ``causal/default``,
+    ``schedule/default``."""
+    cs = ConfigStore.instance()
+    cs.store(name="base_config", node=TrainConfig)
+    cs.store(group="algo", name="ppo", node=PPOConfig)
+    for name, cls in EXPLORATIONS.items():
+        cs.store(group="exploration", name=name, node=cls.config_class)
+    cs.store(group="causal", name="default", node=CausalDiscoveryConfig)
+    cs.store(group="schedule", name="default", node=ScheduleConfig)
 
-    The groups' YAML files are merged into its typed nodes, so they are validated too.
-    """
-    ConfigStore.instance().store(name="base_config", node=TrainConfig)
+
+def to_objects(cfg: DictConfig) -> TrainConfig:
+    """The composed config as its dataclasses, every range checked (the first bad value raises a
+    ``ValueError`` that names it)."""
+    return OmegaConf.to_object(cfg)

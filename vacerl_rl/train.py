@@ -1,15 +1,12 @@
 """``vacerl-train``: the Hydra entry point (``python -m vacerl_rl.train`` is the same program).
 
-The path from config to numbers, top to bottom:
+The path from config to numbers: Hydra composes ``conf/config.yaml`` with its groups (schemas in
+:mod:`vacerl_rl.config`), :class:`~vacerl_rl.runner.Runner` builds the env, PPO and the exploration
+method from it and runs the loop, and the run directory receives ``metrics.csv``, ``rounds.csv``,
+``graphs/`` and ``summary.json``.
 
-1. build the training env (``make_env`` × ``algo.num_envs``, the exploration transform on top) and
-   a separate evaluation env on disjoint seeds;
-2. build the PPO actor-critic and its :class:`~vacerl_rl.algos.ppo.PPOUpdater`;
-3. collect with a torchrl ``Collector``; for causal methods the first ``causal.head_frames`` frames
-   use a random policy (no updates) and fill the success buffer, then causal discovery runs every
-   ``causal.rebuild_every`` frames and the exploration transform gets the new graph;
-4. after every batch: PPO update; every ``eval.every`` frames: evaluation, a row in ``metrics.csv``;
-5. at the end: ``summary.json``.
+``resume=<run dir>`` continues an interrupted run in its own directory, with the config it was
+started with; a finished run (one with ``summary.json``) is reported and left untouched.
 """
 
 from __future__ import annotations
@@ -26,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from vacerl_rl.config import register_configs
 from vacerl_rl.runner import CHECKPOINT, Runner
 
-__all__ = ["main", "run", "saved_config", "KEYS_ADDED_LATER"]
+__all__ = ["main", "run", "CONF_DIR", "resume_dir"]
 
 log = logging.getLogger(__name__)
 
@@ -35,35 +32,48 @@ CONF_DIR = str(Path(__file__).resolve().parent / "conf")
 
 register_configs()
 
-#: config keys added after runs were started, with the behaviour such a run had before them: a run
-#: resumed from an older checkpoint keeps it, so it still ends with the numbers of an uninterrupted run
-KEYS_ADDED_LATER = {("causal", "tf_length_buckets"): False}
+
+def resume_dir(resume: str | None, default: str) -> str:
+    """``hydra.run.dir``: the run's own directory when resuming (so its log continues there),
+    ``default`` otherwise. A resume directory that does not exist fails here, before Hydra creates
+    any directory."""
+    if not resume:
+        return default
+    if not Path(resume).is_dir():
+        raise FileNotFoundError(f"resume={resume!r}: no such run directory")
+    return str(resume)
 
 
-def saved_config(ckpt: dict) -> DictConfig:
-    """The config a checkpoint was written with, with :data:`KEYS_ADDED_LATER` filled in where it
-    predates them."""
-    saved = OmegaConf.create(ckpt["cfg"])
-    for (group, key), before in KEYS_ADDED_LATER.items():
-        if group in saved and key not in saved[group]:
-            saved[group][key] = before
-    return saved
+if not OmegaConf.has_resolver("vacerl_run_dir"):
+    OmegaConf.register_new_resolver("vacerl_run_dir", resume_dir)
+    OmegaConf.register_new_resolver("vacerl_hydra_subdir", lambda resume: ".hydra/resume" if resume else ".hydra")
 
 
 def run(cfg: DictConfig, run_dir: str | os.PathLike) -> dict:
     """Runs one training job described by ``cfg`` and writes its outputs in ``run_dir``.
 
+    With ``cfg.resume`` set, ``run_dir`` is ignored and the run continues in that directory.
+
     Returns:
-        The summary dict (also written to ``run_dir/summary.json``).
+        The summary dict (also written to ``run_dir/summary.json``); for a run stopped early,
+        ``{"interrupted": True, ...}``.
+
+    Raises:
+        FileNotFoundError: ``resume`` names a directory with no run in it.
     """
     torch.set_num_threads(int(cfg.torch_threads))
     resume = cfg.get("resume")
     if resume:
         run_dir = Path(resume)
-        ckpt = run_dir / CHECKPOINT
+        summary_path, ckpt = run_dir / "summary.json", run_dir / CHECKPOINT
+        if summary_path.exists():
+            summary = json.loads(summary_path.read_text())
+            log.warning("resume=%s: this run finished at %d frames; nothing to do (its files are left as they "
+                        "are; start a new run to train again)", resume, summary.get("frames", -1))
+            return {**summary, "already_finished": True}
         if not ckpt.exists():
-            raise FileNotFoundError(f"resume={resume!r}: no {CHECKPOINT} in that directory")
-        saved = saved_config(torch.load(ckpt, weights_only=False))
+            raise FileNotFoundError(f"resume={str(resume)!r}: no {CHECKPOINT} in that directory")
+        saved = OmegaConf.create(torch.load(ckpt, weights_only=False)["cfg"])
         # the run continues with its own config; only the interruption aid may change
         saved.stop_after_frames = cfg.stop_after_frames
         saved.resume = str(resume)

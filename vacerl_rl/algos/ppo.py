@@ -1,7 +1,7 @@
 """PPO through TorchRL: actor-critic models, the GAE + ClipPPOLoss update, evaluation.
 
 The paper's backbone is stable-baselines3's PPO with entropy coefficient 0.001; the defaults of
-:class:`PPOConfig` are SB3's. The loop that drives these pieces lives in :mod:`vacerl_rl.train`.
+:class:`PPOConfig` are SB3's. The loop that drives these pieces lives in :mod:`vacerl_rl.runner`.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from vacerl_rl._checks import check
+
 __all__ = ["PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater", "evaluate_policy"]
 
 log = logging.getLogger(__name__)
@@ -26,9 +28,11 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class PPOConfig:
-    """PPO hyperparameters (stable-baselines3 defaults, entropy 0.001 as in the paper).
+    """PPO hyperparameters (stable-baselines3 defaults, entropy 0.001 as in the paper); the
+    ``algo`` config group's schema (``algo=ppo``).
 
     Attributes:
+        name: the algorithm (``ppo``).
         num_envs: envs per collector (stepped as one batch).
         n_steps: frames per env per rollout (SB3 ``n_steps``); a batch is ``num_envs * n_steps``.
         batch_size: minibatch size.
@@ -44,6 +48,7 @@ class PPOConfig:
         hidden: width of the MLP layers.
     """
 
+    name: str = "ppo"
     num_envs: int = 1
     n_steps: int = 2048
     batch_size: int = 64
@@ -57,6 +62,17 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     normalize_advantage: bool = True
     hidden: int = 64
+
+    def __post_init__(self) -> None:
+        for k in ("num_envs", "n_steps", "batch_size", "n_epochs", "hidden"):
+            check(f"algo.{k}", getattr(self, k), int(getattr(self, k)) >= 1, "an integer >= 1")
+        check("algo.lr", self.lr, self.lr > 0, "a number > 0")
+        check("algo.gamma", self.gamma, 0 < self.gamma <= 1, "a number in (0, 1]")
+        check("algo.gae_lambda", self.gae_lambda, 0 <= self.gae_lambda <= 1, "a number in [0, 1]")
+        check("algo.clip_range", self.clip_range, self.clip_range > 0, "a number > 0")
+        for k in ("ent_coef", "vf_coef"):
+            check(f"algo.{k}", getattr(self, k), getattr(self, k) >= 0, "a number >= 0")
+        check("algo.max_grad_norm", self.max_grad_norm, self.max_grad_norm > 0, "a number > 0")
 
 
 class ObsEncoder(nn.Module):

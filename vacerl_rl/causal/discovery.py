@@ -5,12 +5,14 @@ from __future__ import annotations
 import logging
 import time
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
+from typing import List, Optional
 
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
+from vacerl_rl._checks import check, check_choice
 from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, build_samples, edges_from_eta
@@ -23,19 +25,25 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class CausalDiscoveryConfig:
-    """Hyperparameters of one discovery round (paper Table A.1 defaults).
+    """Hyperparameters of one discovery round (paper Table A.1 defaults); the ``causal`` config group.
+
+    Every field can be set from the command line (``causal.<field>=...``); out-of-range values
+    fail when the dataclass is built.
 
     Attributes:
         M: the most nodes, the root included.
         phi_sim: cosine threshold of ``is_sim``.
         phi_causal: edge threshold of Eq. 4.
-        mode: ``"exact" | "obs_cos" | "step_cos"`` (see :mod:`vacerl_rl.causal.steps`).
+        mode: ``"exact" | "obs_cos" | "step_cos"`` (see :mod:`vacerl_rl.causal.steps`); ``None``:
+            the task's default when ``vacerl-train`` builds the stage (``exact`` for FrozenLake,
+            ``obs_cos`` for the other discrete tasks), ``exact`` for a stage built directly.
         lr_tf: StepTransformer learning rate.
         tf_epochs: passes of the StepTransformer over the buffer.
         tf_batch: episodes per StepTransformer mini-batch.
         tf_length_buckets: mini-batches of episodes of similar length, so a batch pads to its own
-            length (False: uniformly shuffled batches, as before; same epochs either way).
-        attention_source: ``"decoder"`` (cross-attention from the query; default, see README) or
+            length (False: uniformly shuffled batches; same epochs either way).
+        attention_source: ``"decoder"`` (cross-attention from the query; the default, see
+            docs/design.md) or
             ``"encoder"`` (last encoder layer, from the last real position).
         lr_delta: Adam learning rate of the functional model.
         lr_eta: β of the structural update.
@@ -53,14 +61,16 @@ class CausalDiscoveryConfig:
             episodes (capped by the buffer size); steps seen once, like Noisy-TV noise, never
             become nodes.
         encode_above: observations with more values than this (MiniHack pixels) are encoded by a
-            fixed random projection to ``encode_dim`` values (DESIGN: "an encoded image");
-            the graph carries the encoding so the transforms match raw observations.
+            fixed random projection to ``encode_dim`` values (docs/design.md, "Steps"); the graph
+            carries the encoding so the transforms match raw observations.
+        encode_dim: size of that encoding.
+        action_names: labels of the discrete actions, for the graph drawings.
     """
 
     M: int = 8
     phi_sim: float = 0.9
     phi_causal: float = 0.7
-    mode: str = "exact"
+    mode: Optional[str] = None
     lr_tf: float = 1e-3
     tf_epochs: int = 20
     tf_batch: int = 32
@@ -82,7 +92,28 @@ class CausalDiscoveryConfig:
     min_support: int = 2
     encode_above: int = 1024
     encode_dim: int = 128
-    action_names: list = field(default_factory=list)
+    action_names: List[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        check("causal.M", self.M, self.M >= 2, "an integer >= 2 (the root and at least one crucial step)")
+        for name in ("phi_sim", "phi_causal"):
+            v = getattr(self, name)
+            check(f"causal.{name}", v, 0.0 < v < 1.0, "a number in (0, 1)")
+        if self.mode is not None:
+            check_choice("causal.mode", self.mode, SIM_MODES)
+        check_choice("causal.attention_source", self.attention_source, ("decoder", "encoder"))
+        for name in ("T", "H", "tf_epochs", "tf_batch", "scm_hidden", "scm_batch", "scm_struct_batch",
+                     "min_support", "encode_above", "encode_dim"):
+            v = getattr(self, name)
+            check(f"causal.{name}", v, int(v) >= 1, "an integer >= 1")
+        for name in ("F_s", "Q_s"):
+            v = getattr(self, name)
+            check(f"causal.{name}", v, int(v) >= 0, "an integer >= 0")
+        for name in ("lr_tf", "lr_delta", "lr_eta"):
+            v = getattr(self, name)
+            check(f"causal.{name}", v, v > 0, "a number > 0")
+        check("causal.sparsity", self.sparsity, self.sparsity >= 0, "a number >= 0")
+        check("causal.early_stop_tol", self.early_stop_tol, self.early_stop_tol >= 0, "a number >= 0")
 
 
 class CausalDiscovery(TensorDictModuleBase):
@@ -90,9 +121,11 @@ class CausalDiscovery(TensorDictModuleBase):
 
     Input: a TensorDict ``[E, L]`` of padded episodes with ``"observation"``, ``"action"`` and
     ``"mask"`` (True on real steps; the last real step of each episode is its goal step). Output:
-    the same TensorDict with ``("causal", "score")`` (attention score per step) and
-    ``("causal", "node")`` (node index of each step in B*, -1 otherwise); ``.graph`` holds the
-    :class:`CausalGraph` and ``.last_info`` the timings of the round.
+    the same TensorDict with ``("causal", "score")`` (attention score per step),
+    ``("causal", "node")`` (node index of each step in B*, -1 otherwise), and two non-tensor
+    entries: ``("causal", "graph")``, the round's :class:`CausalGraph` (which carries the attention
+    dictionary and the observation encoding, everything the transforms need), and
+    ``("causal", "info")``, the round's sizes and timings. ``.graph`` is the latest graph too.
 
     Args:
         cfg: the hyperparameters.
@@ -105,27 +138,26 @@ class CausalDiscovery(TensorDictModuleBase):
         >>> eps = TensorDict({"observation": obs, "action": torch.zeros(6, 4, dtype=torch.long),
         ...     "mask": torch.ones(6, 4, dtype=torch.bool)}, batch_size=[6, 4])
         >>> cd = CausalDiscovery(CausalDiscoveryConfig(M=4, T=1, F_s=5, Q_s=5, tf_epochs=1), n_actions=2)
-        >>> cd(eps).graph.num_nodes
-        4
+        >>> out = cd(eps)
+        >>> out.get_non_tensor(("causal", "graph")).num_nodes, cd.graph.num_nodes
+        (4, 4)
+        >>> out["causal", "node"][0].tolist()
+        [1, 2, 3, 0]
     """
 
     in_keys = ["observation", "action", "mask"]
-    out_keys = [("causal", "score"), ("causal", "node")]
+    out_keys = [("causal", "score"), ("causal", "node"), ("causal", "graph"), ("causal", "info")]
 
     def __init__(self, cfg: CausalDiscoveryConfig, n_actions: int | None, seed: int = 0) -> None:
         super().__init__()
-        if cfg.mode not in SIM_MODES:
-            raise ValueError(f"Unknown similarity mode {cfg.mode!r}; valid: {', '.join(SIM_MODES)}")
-        if cfg.M < 2:
-            raise ValueError(f"M must be >= 2 (the root and at least one crucial step), got {cfg.M}")
+        cfg.__post_init__()  # the checks again, for a config changed after it was built
+        if cfg.mode is None:
+            cfg = replace(cfg, mode="exact")
         self.cfg = cfg
         self.n_actions = n_actions
         self.seed = int(seed)
         self.round = 0
         self.graph: CausalGraph | None = None
-        #: the dictionary D of the last round: (distinct non-goal steps, their attention score),
-        #: in descending score (the ATTENTION baseline rewards from it)
-        self.dictionary: tuple[torch.Tensor, torch.Tensor] | None = None
         self.last_info: dict = {}
         self._tf: StepTransformer | None = None
         self.proj: list = []  # the observation encoding of the last round (see encode_above)
@@ -173,8 +205,7 @@ class CausalDiscovery(TensorDictModuleBase):
         root = g_uniq[int(torch.argmax(g_cnt))]
         node_steps = torch.cat([root[None], uniq[order][kept]], dim=0)
         node_scores = torch.cat([torch.tensor([float("inf")]), D[order][kept]])
-        self.dictionary = (uniq[order], D[order])
-        return node_steps, node_scores
+        return node_steps, node_scores, (uniq[order], D[order])
 
     # ------------------------------------------------------------------ the stage
     def forward(self, episodes: TensorDictBase) -> TensorDictBase:
@@ -202,6 +233,8 @@ class CausalDiscovery(TensorDictModuleBase):
         self.round += 1
         episodes.set(("causal", "score"), scores)
         episodes.set(("causal", "node"), node)
+        episodes.set_non_tensor(("causal", "graph"), self.graph)
+        episodes.set_non_tensor(("causal", "info"), dict(info))
         return episodes
 
     def _discover(self, episodes, steps, mask, lengths, info) -> None:
@@ -218,7 +251,7 @@ class CausalDiscovery(TensorDictModuleBase):
                                             cfg.tf_length_buckets)
             scores = attention_scores(self._tf, steps, lengths, source=cfg.attention_source,
                                       length_buckets=cfg.tf_length_buckets)
-            node_steps, node_scores = self._nodes(steps, lengths, scores)
+            node_steps, node_scores, dictionary = self._nodes(steps, lengths, scores)
             K = node_steps.shape[0]
             node = torch.full((E, L), -1, dtype=torch.long)
             node[mask] = match(steps[mask], node_steps, cfg.mode, cfg.phi_sim, self.n_actions)
@@ -246,6 +279,7 @@ class CausalDiscovery(TensorDictModuleBase):
                 node_steps, node_steps[:, :n_obs], actions, node_scores, adjacency, cfg.mode, self.n_actions,
                 cfg.phi_sim, eta=learner.eta.clone(), obs_shape=list(episodes["observation"].shape[2:]),
                 action_names=cfg.action_names, attention_order=cfg.attention_order, proj=self.proj,
+                dictionary=dictionary,
             )
             info["phase3_s"] = time.perf_counter() - t0
         info["_scores"], info["_node"] = scores, node

@@ -36,6 +36,10 @@ class CausalGraph:
         action_names: optional labels of the discrete actions.
         proj: ``[obs_dim, proj_dim, proj_seed]`` of the observation encoding
             (:func:`~vacerl_rl.causal.steps.obs_projection`), ``[]`` when observations are raw.
+        dictionary_steps: ``[U, D]`` the dictionary D of Phase 1: every distinct non-goal step of
+            the round's episodes, in descending attention score (the ATTENTION baseline rewards
+            from it; not saved by :meth:`to_dict`, empty in a loaded graph).
+        dictionary_scores: ``[U]`` their scores.
 
     Examples:
         >>> g = CausalGraph.from_nodes(torch.eye(3), torch.eye(3)[:, :2], torch.tensor([0, 1, 0]),
@@ -58,14 +62,18 @@ class CausalGraph:
     obs_shape: list
     action_names: list
     proj: list
+    dictionary_steps: torch.Tensor
+    dictionary_scores: torch.Tensor
 
     @classmethod
     def from_nodes(cls, steps, obs, actions, scores, adjacency, mode, n_actions, phi_sim=0.9, eta=None,
-                   obs_shape=None, action_names=None, attention_order=True, proj=None) -> "CausalGraph":
+                   obs_shape=None, action_names=None, attention_order=True, proj=None,
+                   dictionary=None) -> "CausalGraph":
         """Builds a graph and its tree (root = node 0)."""
         from vacerl_rl.causal.tree import causal_tree
 
         K = steps.shape[0]
+        d_steps, d_scores = dictionary if dictionary is not None else (steps[:0], scores[:0])
         depth = causal_tree(adjacency, scores, 0, attention_order) if K else torch.zeros(0, dtype=torch.long)
         return cls(
             steps=steps.float(), obs=obs.reshape(K, -1).float(), actions=actions, scores=scores.float(),
@@ -73,7 +81,7 @@ class CausalGraph:
             mode=mode, phi_sim=float(phi_sim), n_actions=int(n_actions or 0),
             obs_shape=[int(x) for x in (obs_shape or [obs.reshape(K, -1).shape[-1]])],
             action_names=list(action_names or []), proj=[int(x) for x in (proj or [])],
-            batch_size=[],
+            dictionary_steps=d_steps.float(), dictionary_scores=d_scores.float(), batch_size=[],
         )
 
     # ---------------------------------------------------------------- queries
@@ -150,7 +158,8 @@ class CausalGraph:
             depth=torch.tensor(d["depth"], dtype=torch.long).reshape(K),
             eta=torch.tensor(d["eta"], dtype=torch.float32).reshape(K, K), mode=d["mode"],
             phi_sim=float(d["phi_sim"]), n_actions=int(d["n_actions"]), obs_shape=list(d["obs_shape"]),
-            action_names=list(d.get("action_names", [])), proj=list(d.get("proj", [])), batch_size=[],
+            action_names=list(d.get("action_names", [])), proj=list(d.get("proj", [])),
+            dictionary_steps=torch.zeros(0, dim), dictionary_scores=torch.zeros(0), batch_size=[],
         )
 
     @classmethod

@@ -1,10 +1,10 @@
-"""Exploration reward transforms: VACERL's causal reward and the baselines (DESIGN section 6).
+"""Exploration bonus transforms: VACERL's causal reward and the baselines (docs/design.md, "Baselines").
 
-RND is torchrl's own ``RNDTransform`` + ``RNDLoss``; :class:`AddIntrinsicReward` adds its bonus
-to the reward.
+Each bonus transform writes ``("next", "intrinsic_reward")``; :class:`AddIntrinsicReward` mixes a
+bonus into the reward. RND is torchrl's own ``RNDTransform`` + ``RNDLoss``.
 """
 
-from vacerl_rl.transforms._base import AddIntrinsicReward, IntrinsicRewardTransform, occurrence_rank
+from vacerl_rl.transforms._base import AddIntrinsicReward, IntrinsicRewardTransform, count_visits, occurrence_rank
 from vacerl_rl.transforms.attention_reward import AttentionRewardTransform
 from vacerl_rl.transforms.cai import CAIRewardTransform, goal_reached_later
 from vacerl_rl.transforms.causal_reward import CausalRewardTransform
@@ -17,6 +17,7 @@ __all__ = [
     "CausalRewardTransform",
     "IntrinsicRewardTransform",
     "SimHashCountTransform",
+    "count_visits",
     "goal_reached_later",
     "occurrence_rank",
 ]

@@ -1,10 +1,11 @@
-"""The shared mechanics of the exploration reward transforms (private).
+"""The shared mechanics of the exploration bonus transforms (private).
 
-Every exploration transform computes a bonus for the step ``(o_t, a_t)`` (the observation the
-action was taken in), writes it to ``("next", out_key)`` and, unless told to keep it apart, adds it
-to ``("next", "reward")``. The same code runs in ``env.step`` (``_step``) and on a collected batch
-or a replay-buffer sample (``forward``): batches ``[*B, T]`` are read time-major, the order in which
-the envs produced them, so visit counts and rewards come out identical.
+Every bonus transform computes a bonus for the step ``(o_t, a_t)`` (the observation the action was
+taken in) and writes it to ``("next", out_key)``; it never touches the reward.
+:class:`AddIntrinsicReward`, the one mixer, adds bonuses to ``("next", "reward")``. The same code runs
+in ``env.step`` (``_step``) and on a collected batch (``forward``): batches ``[*B, T]`` are read
+time-major, the order in which the envs produced them, so visit counts and bonuses come out
+identical. Which layouts give identical values is listed in :class:`IntrinsicRewardTransform`.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Unbounded
 from torchrl.envs.transforms import Transform
 
-__all__ = ["IntrinsicRewardTransform", "occurrence_rank", "AddIntrinsicReward"]
+__all__ = ["IntrinsicRewardTransform", "occurrence_rank", "count_visits", "AddIntrinsicReward"]
 
 
 def occurrence_rank(ids: torch.Tensor) -> torch.Tensor:
@@ -38,34 +39,75 @@ def occurrence_rank(ids: torch.Tensor) -> torch.Tensor:
     return rank
 
 
+def count_visits(counts: torch.Tensor, ids: torch.Tensor, update: bool = True) -> torch.Tensor:
+    """The visit number of each entry of ``ids`` (``counts`` so far plus its rank in the batch, this
+    visit included); with ``update`` the visits are added to ``counts`` in place.
+
+    The one place where a matched batch of steps is counted (the causal and the attention bonus).
+
+    Examples:
+        >>> counts = torch.tensor([2, 0])
+        >>> count_visits(counts, torch.tensor([1, 0, 1]), update=False).tolist(), counts.tolist()
+        ([1, 3, 2], [2, 0])
+        >>> count_visits(counts, torch.tensor([1, 0, 1])).tolist(), counts.tolist()
+        ([1, 3, 2], [3, 2])
+    """
+    visits = counts[ids] + occurrence_rank(ids)
+    if update:
+        counts += torch.bincount(ids, minlength=counts.numel())
+    return visits
+
+
 class IntrinsicRewardTransform(Transform):
-    """Base of the bonus transforms: subclasses implement ``_bonus(obs [N, ...], action [N, ...])``.
+    """Base of the bonus transforms: subclasses implement ``_bonus(obs [N, ...], action [N, ...], update)``.
+
+    A transform writes its bonus to ``("next", out_key)`` only; compose it with
+    :class:`AddIntrinsicReward` to add the bonus to the reward. :meth:`bonus` gives the values a
+    batch of steps would get now without counting them.
+
+    Identical values, for a transform that counts visits (``counts_visits``): in ``env.step`` of one
+    env or of a batched env (``SerialEnv``, ``ParallelEnv`` with the transform on the parent, a
+    vectorised ``GymEnv``), and in ``forward`` on the collected ``[*B, T]`` batch of the same steps
+    (read time-major) or a flat ``[N]`` batch in the order the steps happened. A replay buffer
+    samples steps out of order and would count them again: a counting transform in eval mode (which
+    ``ReplayBuffer.append_transform`` sets) refuses ``forward`` with an error; store
+    ``("next", out_key)`` at collection time and mix it in with :class:`AddIntrinsicReward`, which
+    works on a replay buffer. A transform held by a multi-process collector's workers is a copy per
+    worker: pass it as the collector's ``postproc`` (it then runs in the main process on each batch)
+    so that a graph update reaches it.
 
     Args:
         obs_key: observation the step is made of.
         action_key: action of the step.
         out_key: where the bonus goes (under ``"next"``).
-        add_to_reward: also add the bonus to ``("next", "reward")``.
 
     Examples:
         >>> class Constant(IntrinsicRewardTransform):
-        ...     def _bonus(self, obs, action):
+        ...     def _bonus(self, obs, action, update=True):
         ...         return torch.full((obs.shape[0],), 0.5)
         >>> from vacerl_rl.envs import make_env
-        >>> td = make_env("FL-4x4", seed=0).append_transform(Constant()).rollout(3, break_when_any_done=False)
+        >>> env = make_env("FL-4x4", seed=0).append_transform(Constant())
+        >>> td = env.rollout(3, break_when_any_done=False)
         >>> td["next", "intrinsic_reward"].squeeze(-1).tolist()
         [0.5, 0.5, 0.5]
     """
 
+    #: the bonus depends on visit counts that every call updates
+    counts_visits: bool = False
+
     def __init__(self, obs_key: str = "observation", action_key: str = "action",
-                 out_key: str = "intrinsic_reward", add_to_reward: bool = True) -> None:
+                 out_key: str = "intrinsic_reward") -> None:
         super().__init__(in_keys=[obs_key, action_key], out_keys=[out_key])
         self.obs_key, self.action_key, self.out_key = obs_key, action_key, out_key
-        self.add_to_reward = add_to_reward
 
     # subclasses -----------------------------------------------------------------------------
-    def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:  # pragma: no cover
+    def _bonus(self, obs: torch.Tensor, action: torch.Tensor, update: bool = True) -> torch.Tensor:  # pragma: no cover
         raise NotImplementedError
+
+    def bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """``[N]`` bonuses of the steps ``(obs [N, ...], action [N, ...])``, in order, as if they came
+        next; counts nothing and changes no state."""
+        return self._bonus(obs, action, update=False)
 
     # the transform contract -----------------------------------------------------------------
     def _flat(self, td: TensorDictBase, time_major: bool):
@@ -79,7 +121,7 @@ class IntrinsicRewardTransform(Transform):
 
     def _write(self, next_td: TensorDictBase, bonus: torch.Tensor | float) -> None:
         """Writes the bonus (a tensor of the steps, or one step's number) on the reward's shape,
-        dtype and device, and adds it to the reward unless kept apart."""
+        dtype and device."""
         reward = next_td.get("reward", None)
         if reward is not None:
             shape, dtype, device = reward.shape, reward.dtype, reward.device
@@ -90,16 +132,24 @@ class IntrinsicRewardTransform(Transform):
         else:
             bonus = bonus.reshape(shape).to(device or bonus.device, dtype)
         next_td.set(self.out_key, bonus)
-        if self.add_to_reward and reward is not None:
-            next_td.set("reward", reward + bonus)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         obs, action, lead = self._flat(tensordict, time_major=False)
         self._write(next_tensordict, self._bonus(obs, action).reshape(lead))
         return next_tensordict
 
+    def _check_forward(self, tensordict: TensorDictBase) -> None:
+        if self.counts_visits and not self.training:
+            raise RuntimeError(
+                f"{type(self).__name__} counts visits, so recomputing it on a replay-buffer sample (random "
+                "order, steps counted again) would give other values than at collection time. Store "
+                f"('next', {self.out_key!r}) when collecting and add it with AddIntrinsicReward on the buffer, "
+                "or call .bonus(obs, action) for read-only values. (This transform is in eval mode, which "
+                "ReplayBuffer.append_transform sets; call .train() to apply it to a batch in step order.)")
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """Applies the transform to a batch ``[*B, T]`` (or a flat sample) that has ``"next"``."""
+        """Applies the transform to a batch ``[*B, T]`` (or a flat batch in step order) that has ``"next"``."""
+        self._check_forward(tensordict)
         obs, action, lead = self._flat(tensordict, time_major=True)
         bonus = self._bonus(obs, action).reshape(lead)
         if tensordict.batch_dims >= 2:
@@ -117,23 +167,41 @@ class IntrinsicRewardTransform(Transform):
 
 
 class AddIntrinsicReward(Transform):
-    """Adds ``scale * ("next", in_key)`` to the reward (for torchrl's ``RNDTransform``, which only
-    writes its bonus).
+    """The mixer: adds ``scale * ("next", in_key)`` to ``("next", "reward")``.
+
+    Works in an env (after a bonus transform, e.g. in a ``Compose``), on a collected batch and on a
+    replay-buffer sample that stored the bonus. torchrl's ``RNDTransform`` writes its bonus to the
+    same default key.
+
+    Args:
+        in_key: the bonus key (under ``"next"``).
+        scale: factor on the bonus (1: the bonus as written).
 
     Examples:
-        >>> from torchrl.envs import TransformedEnv, Compose
-        >>> t = AddIntrinsicReward(scale=0.5)
+        >>> from tensordict import TensorDict
+        >>> td = TensorDict({"next": {"reward": torch.ones(2, 1), "intrinsic_reward": torch.full((2, 1), .5)}}, [2])
+        >>> AddIntrinsicReward(scale=2.0)(td)["next", "reward"].squeeze(-1).tolist()
+        [2.0, 2.0]
     """
 
     def __init__(self, in_key: str = "intrinsic_reward", scale: float = 1.0) -> None:
         super().__init__(in_keys=[in_key], out_keys=["reward"])
+        self.in_key = in_key
         self.scale = float(scale)
 
+    def _mix(self, next_td: TensorDictBase) -> TensorDictBase:
+        reward = next_td.get("reward")
+        bonus = next_td.get(self.in_key).reshape(reward.shape)
+        next_td.set("reward", reward + (bonus if self.scale == 1.0 else self.scale * bonus))
+        return next_td
+
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        reward = next_tensordict.get("reward")
-        bonus = next_tensordict.get(self.in_keys[0]).reshape(reward.shape)
-        next_tensordict.set("reward", reward + self.scale * bonus)
-        return next_tensordict
+        return self._mix(next_tensordict)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Mixes the bonus into the reward of a batch (or a replay-buffer sample) that has ``"next"``."""
+        self._mix(tensordict.get("next"))
+        return tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         return tensordict_reset

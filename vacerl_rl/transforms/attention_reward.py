@@ -7,7 +7,8 @@ from typing import Any
 import torch
 
 from vacerl_rl.causal.steps import NodeIndex, match, obs_projection, step_vectors
-from vacerl_rl.transforms._base import IntrinsicRewardTransform, occurrence_rank
+from vacerl_rl.causal.graph import CausalGraph
+from vacerl_rl.transforms._base import IntrinsicRewardTransform, count_visits
 
 __all__ = ["AttentionRewardTransform"]
 
@@ -18,7 +19,8 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
     The paper's ATTENTION baseline rewards a step by its attention score and, "for fairness",
     aids early exploration with the count term of Eq. 6; ``n`` counts the visits of the matched
     dictionary entry (this one included). Steps that match no entry get 0. The dictionary comes
-    from :attr:`vacerl_rl.causal.CausalDiscovery.dictionary` after each round.
+    with each round's :class:`~vacerl_rl.causal.CausalGraph` (:meth:`update_graph`), or as a table
+    (:meth:`update_table`).
 
     Args:
         alpha: bonus scale (0.001 in the paper).
@@ -27,7 +29,7 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
     Examples:
         >>> t = AttentionRewardTransform(alpha=1.0, mode="exact", n_actions=2)
         >>> t.update_table(torch.tensor([[1., 0., 1., 0.]]), torch.tensor([0.5]))
-        >>> t._bonus(torch.tensor([[1., 0.]] * 2), torch.tensor([0, 0])).tolist()
+        >>> t.bonus(torch.tensor([[1., 0.]] * 2), torch.tensor([0, 0])).tolist()
         [0.5, 0.3535533845424652]
     """
 
@@ -40,9 +42,16 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
         self.counts = torch.zeros(0, dtype=torch.long)
         self.proj: list = []
 
+    counts_visits = True
+
+    def update_graph(self, graph: CausalGraph) -> None:
+        """New dictionary from a round's graph (its ``dictionary_steps``, ``dictionary_scores`` and
+        observation encoding)."""
+        self.update_table(graph.dictionary_steps, graph.dictionary_scores, proj=graph.proj_spec)
+
     def update_table(self, steps: torch.Tensor, scores: torch.Tensor, proj: list | None = None) -> None:
         """New dictionary; entries that match an old one keep its visit count. ``proj`` is the
-        observation encoding the steps were made with (``CausalDiscovery.proj``)."""
+        observation encoding the steps were made with (``CausalGraph.proj_spec``)."""
         self.proj = list(proj or [])
         counts = torch.zeros(steps.shape[0], dtype=torch.long)
         if self.table.shape[0] and steps.shape[0]:
@@ -51,7 +60,7 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
         self.table, self.scores, self.counts = steps.float(), scores.float(), counts
         self._index = NodeIndex(self.table, self.mode, self.phi_sim, self.n_actions)
 
-    def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    def _bonus(self, obs: torch.Tensor, action: torch.Tensor, update: bool = True) -> torch.Tensor:
         n = obs.shape[0]
         if self.table.shape[0] == 0:
             return torch.zeros(n)
@@ -59,8 +68,7 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
         entry = self._index.match(step_vectors(obs, action, self.n_actions, proj).reshape(n, -1))
         hit = entry >= 0
         ids = entry[hit]
-        visits = self.counts[ids] + occurrence_rank(ids)
-        self.counts += torch.bincount(ids, minlength=self.table.shape[0])
+        visits = count_visits(self.counts, ids, update)
         bonus = torch.zeros(n)
         bonus[hit] = self.alpha * self.scores[ids] / visits.float().sqrt()
         return bonus

@@ -52,7 +52,7 @@ class CAIRewardTransform(IntrinsicRewardTransform):
         >>> t = CAIRewardTransform(obs_dim=4, n_actions=2, alpha=1.0)
         >>> obs = torch.eye(4)[[0, 1, 2, 3] * 8]; act = torch.tensor([0, 1] * 16)
         >>> _ = t.fit(obs, act, (obs[:, 3] == 1) & (act == 1), epochs=200)
-        >>> r = t._bonus(obs[:4], torch.tensor([1, 1, 1, 1]))
+        >>> r = t.bonus(obs[:4], torch.tensor([1, 1, 1, 1]))
         >>> bool(r[3] > r[0])
         True
     """
@@ -71,7 +71,7 @@ class CAIRewardTransform(IntrinsicRewardTransform):
         return torch.sigmoid(self.model(every)).squeeze(-1)
 
     @torch.no_grad()
-    def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    def _bonus(self, obs: torch.Tensor, action: torch.Tensor, update: bool = True) -> torch.Tensor:
         if not bool(self.fitted):
             return torch.zeros(obs.shape[0])
         p_all = self.probs(obs).clamp(1e-6, 1 - 1e-6)

@@ -1,4 +1,4 @@
-"""CausalRewardTransform: the causal intrinsic reward of VACERL (paper Eq. 5 and 6, DESIGN section 4)."""
+"""CausalRewardTransform: the causal intrinsic reward of VACERL (paper Eq. 5 and 6; docs/design.md, "The reward")."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from torchrl.envs.transforms.utils import _get_reset
 
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.steps import NodeIndex, obs_projection, step_vectors
-from vacerl_rl.transforms._base import IntrinsicRewardTransform, occurrence_rank
+from vacerl_rl.transforms._base import IntrinsicRewardTransform, count_visits, occurrence_rank
 
 __all__ = ["CausalRewardTransform"]
 
@@ -30,7 +30,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
     With ``once_per_episode=True`` a node pays only on its first visit in an episode; later visits
     in the same episode still count in ``n`` but get 0. This bounds an episode's intrinsic return
     by the tree's ``sum_k r_causal(k) / sqrt(n_k)``, so a repeatable node (a wall bump, a
-    self-loop) cannot be farmed (README "Decisions"). In ``env.step`` the transform keeps one row
+    self-loop) cannot be farmed (docs/design.md, "The reward"). In ``env.step`` the transform keeps one row
     of "paid this episode" flags per env, cleared at that env's reset; applied to a batch ``[*B,
     T]`` it reads the last dim as time and starts an episode at ``t = 0`` and after every
     ``("next", "done")``, so a rollout from a reset gets the same values both ways.
@@ -39,14 +39,13 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         graph: the causal graph (``None``: no bonus until :meth:`update_graph`).
         r_goal: ``r_g``, the env's reward at the goal.
         alpha: ``alpha`` of ``r0``.
-        scale: a factor on ``r+`` (1: Eq. 5-6 as written; the paper's "intrinsic coefficient"
-            0.001 may be meant here, see README "Decisions").
+        scale: a factor on ``r+`` (1: Eq. 5-6 as written).
         once_per_episode: pay each node at most once per episode (False: Eq. 6 as written).
-        obs_key, action_key, out_key, add_to_reward: see :class:`IntrinsicRewardTransform`.
+        obs_key, action_key, out_key: see :class:`IntrinsicRewardTransform`.
 
     Examples:
         >>> import torch
-        >>> from torchrl.envs import TransformedEnv
+        >>> from torchrl.envs import Compose
         >>> from vacerl_rl.causal import CausalGraph
         >>> from vacerl_rl.envs import make_env
         >>> obs = torch.eye(16)
@@ -54,17 +53,24 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         >>> adj = torch.tensor([[0, 1, 0], [0, 0, 1], [0, 0, 0]], dtype=torch.bool)
         >>> g = CausalGraph.from_nodes(steps, steps[:, :16], torch.tensor([2, 2, 1]),
         ...     torch.tensor([float("inf"), .5, .4]), adj, "exact", 4)
-        >>> env = make_env("FL-4x4", seed=0).append_transform(CausalRewardTransform(g))
+        >>> t = CausalRewardTransform(g)
+        >>> t.node_rewards().tolist()  # depth 1 pays r_g, depth 2 r_g - r0 with r0 = alpha r_g / h
+        [0.0, 1.0, 0.9994999766349792]
+        >>> t.bonus(obs[[14, 14]], torch.tensor([2, 2])).tolist()  # read only: first and second visit
+        [1.0, 0.7071067690849304]
+        >>> from vacerl_rl.transforms import AddIntrinsicReward
+        >>> env = make_env("FL-4x4", seed=0).append_transform(Compose(t, AddIntrinsicReward()))
         >>> td = env.rollout(20, break_when_any_done=False)
         >>> td["next", "intrinsic_reward"].shape
         torch.Size([20, 1])
     """
 
+    counts_visits = True
+
     def __init__(self, graph: CausalGraph | None = None, *, r_goal: float = 1.0, alpha: float = 0.001,
                  scale: float = 1.0, obs_key: str = "observation", action_key: str = "action",
-                 out_key: str = "intrinsic_reward", add_to_reward: bool = True,
-                 once_per_episode: bool = False) -> None:
-        super().__init__(obs_key, action_key, out_key, add_to_reward)
+                 out_key: str = "intrinsic_reward", once_per_episode: bool = False) -> None:
+        super().__init__(obs_key, action_key, out_key)
         self.r_goal, self.alpha, self.scale = float(r_goal), float(alpha), float(scale)
         self.once_per_episode = bool(once_per_episode)
         self.graph: CausalGraph | None = None
@@ -147,14 +153,13 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         differ from numpy's by an ulp)."""
         return np.float32(self.scale) * node_reward / np.sqrt(visits.astype(np.float32))
 
-    def _pay(self, node: torch.Tensor, first: torch.Tensor | None = None) -> torch.Tensor:
-        """Counts every visit of ``node`` (in order) and returns ``r+``; ``first`` (bool) marks the
-        visits that may pay (``None``: all)."""
+    def _pay(self, node: torch.Tensor, first: torch.Tensor | None = None, update: bool = True) -> torch.Tensor:
+        """Counts every visit of ``node`` (in order; ``update=False``: reads the counts only) and
+        returns ``r+``; ``first`` (bool) marks the visits that may pay (``None``: all)."""
         n = node.shape[0]
         hit = node >= 0
         ids = node[hit]
-        visits = self.counts[ids] + occurrence_rank(ids)
-        self.counts += torch.bincount(ids, minlength=self.counts.numel())
+        visits = count_visits(self.counts, ids, update)
         r = torch.from_numpy(self._r_plus(self._node_reward.numpy()[ids.numpy()], visits.numpy()))
         if first is not None:
             r = torch.where(first[hit], r, torch.zeros_like(r))
@@ -162,10 +167,10 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         bonus[hit] = r
         return bonus
 
-    def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    def _bonus(self, obs: torch.Tensor, action: torch.Tensor, update: bool = True) -> torch.Tensor:
         if self._k == 0:
             return torch.zeros(obs.shape[0])
-        return self._pay(self._match(obs, action))
+        return self._pay(self._match(obs, action), update=update)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         if tensordict.batch_dims == 0:
@@ -187,6 +192,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         """Applies the transform to a batch ``[*B, T]`` (or a flat sample, read as one sequence)
         that has ``"next"``; with ``once_per_episode`` an episode starts at ``t = 0`` and after
         each ``("next", "done")``."""
+        self._check_forward(tensordict)
         if not self.once_per_episode or self._k == 0:
             return super().forward(tensordict)
         obs, action, lead = self._flat(tensordict, time_major=True)  # lead = [T, *B]

@@ -85,7 +85,9 @@ class SimHashCountTransform(IntrinsicRewardTransform):
         """The main and the side table as ``(sorted keys, counts)``; a code is in at most one of them."""
         return (self.keys, self.key_counts), (self._side_keys, self._side_counts)
 
-    def _bonus(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    counts_visits = True
+
+    def _bonus(self, obs: torch.Tensor, action: torch.Tensor, update: bool = True) -> torch.Tensor:
         fp = self.fingerprint(step_vectors(obs, action, self.n_actions))
         uniq, inv = torch.unique(fp, return_inverse=True)
         batch_counts = torch.bincount(inv, minlength=uniq.numel())
@@ -95,10 +97,11 @@ class SimHashCountTransform(IntrinsicRewardTransform):
             pos, found = _find(keys, uniq)
             if found.any():
                 prior[found] = counts[pos[found]]
-                counts[pos[found]] += batch_counts[found]  # in place: the table's own tensor
+                if update:
+                    counts[pos[found]] += batch_counts[found]  # in place: the table's own tensor
                 new &= ~found
         n = prior[inv] + occurrence_rank(inv)
-        if new.any():
+        if update and new.any():
             self._side_keys, self._side_counts = _merge(self._side_keys, self._side_counts, uniq[new],
                                                         batch_counts[new])
             if self._side_keys.numel() > self.side_capacity:

@@ -5,5 +5,6 @@ defaults:
 frames: 5000
 causal:
   M: 8
+schedule:
   head_frames: 2000
   rebuild_every: 2000

@@ -5,5 +5,6 @@ defaults:
 frames: 35000
 causal:
   M: 16
+schedule:
   head_frames: 15000
   rebuild_every: 8000

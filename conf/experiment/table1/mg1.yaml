@@ -5,5 +5,6 @@ defaults:
 frames: 500000
 causal:
   M: 20
+schedule:
   head_frames: 2000
   rebuild_every: 50000

@@ -5,5 +5,6 @@ defaults:
 frames: 2000000
 causal:
   M: 70
+schedule:
   head_frames: 300000
   rebuild_every: 300000

@@ -5,7 +5,8 @@ defaults:
 frames: 5000
 causal:
   M: 20
-  head_frames: 500
-  rebuild_every: 2000
   phi_sim: 0.9
   phi_causal: 0.6
+schedule:
+  head_frames: 500
+  rebuild_every: 2000

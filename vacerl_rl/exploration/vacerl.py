@@ -1,0 +1,87 @@
+"""``exploration=vacerl``: the causal intrinsic reward of VACERL (paper Eq. 5-6) from each round's causal tree."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs.transforms import Compose
+
+from vacerl_rl._checks import check
+from vacerl_rl.causal import CausalGraph
+from vacerl_rl.exploration._discovery import DiscoveryRounds
+from vacerl_rl.exploration.base import ExplorationConfig, ExplorationMethod, Round, RunContext
+from vacerl_rl.exploration.registry import register
+from vacerl_rl.transforms import AddIntrinsicReward, CausalRewardTransform
+
+__all__ = ["VACERLConfig", "VACERLExploration"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class VACERLConfig(ExplorationConfig):
+    """The reward (Eq. 5-6; docs/design.md, "The reward").
+
+    Attributes:
+        r_goal: ``r_g``, the env's reward at the goal.
+        depth_alpha: ``alpha`` of ``r0 = alpha * r_g / h``, the step between two depths.
+        scale: a factor on ``r+`` (1: Eq. 5-6 as written).
+        once_per_episode: a node pays only on its first visit in an episode.
+    """
+
+    name: str = "vacerl"
+    r_goal: float = 1.0
+    depth_alpha: float = 0.001
+    scale: float = 1.0
+    once_per_episode: bool = False
+
+    def __post_init__(self) -> None:
+        check("exploration.depth_alpha", self.depth_alpha, self.depth_alpha >= 0, "a number >= 0")
+        check("exploration.scale", self.scale, self.scale >= 0, "a number >= 0")
+
+
+@register
+class VACERLExploration(ExplorationMethod):
+    """The ``causal`` stage on the success buffer every round; the
+    :class:`~vacerl_rl.transforms.CausalRewardTransform` gets each new graph."""
+
+    name = "vacerl"
+    config_class = VACERLConfig
+    uses_rounds = True
+
+    def __init__(self, cfg: VACERLConfig, ctx: RunContext) -> None:
+        super().__init__(cfg, ctx)
+        self.rounds = DiscoveryRounds(ctx)
+        self.bonus = CausalRewardTransform(r_goal=cfg.r_goal, alpha=cfg.depth_alpha, scale=cfg.scale,
+                                           once_per_episode=cfg.once_per_episode)
+        self.transform = Compose(self.bonus, AddIntrinsicReward())
+
+    @property
+    def graph(self) -> CausalGraph | None:
+        return self.rounds.graph
+
+    def observe(self, batch: TensorDictBase) -> None:
+        self.rounds.observe(batch)
+
+    def round(self, index: int, frames: int) -> Round:
+        result = self.rounds.run(index, frames)
+        graph = result.graph
+        if graph is None:
+            return result
+        self.bonus.update_graph(graph)
+        if graph.num_nodes > 1 and graph.height == 0:
+            strongest = float(torch.sigmoid(graph.eta[0, 1:]).max())
+            log.warning("round %d: no node is a parent of the goal step (the strongest has sigma(eta) = %.2f, "
+                        "causal.phi_causal = %g), so the causal tree is empty and VACERL pays no bonus until a "
+                        "later round finds one", index, strongest, float(self.ctx.causal.phi_causal))
+        return result
+
+    def state_dict(self) -> dict:
+        return {**super().state_dict(), "rounds": self.rounds.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.rounds.load_state_dict(state["rounds"])
