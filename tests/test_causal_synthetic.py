@@ -131,7 +131,7 @@ def test_large_observations_are_encoded_and_matched_from_raw():
     assert torch.equal(raw, node[mapped])
     # and the reward transform, fed raw observations, rewards exactly the tree nodes
     t = CausalRewardTransform(graph)
-    bonus = t._bonus(eps["observation"][mapped], eps["action"][mapped])
+    bonus = t.bonus(eps["observation"][mapped], eps["action"][mapped])
     in_tree = graph.depth[node[mapped]] >= 1
     assert bool((bonus[in_tree] > 0).all()) and bool((bonus[~in_tree] == 0).all())
     assert _json_roundtrip(graph).proj_spec == graph.proj_spec

@@ -41,9 +41,31 @@ def test_cli_stopped_run_exits_cleanly_and_resumes(tmp_path):
     r = _train([*base, "stop_after_frames=256", f"hydra.run.dir={out}"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert (out / "checkpoint.pt").exists() and not (out / "summary.json").exists()
-    r = _train([f"resume={out}", f"hydra.run.dir={tmp_path / 'resume_log'}"], cwd=tmp_path)
+    log_before = (out / "train.log").read_text()
+    r = _train([f"resume={out}"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert json.loads((out / "summary.json").read_text())["frames"] == 512
+    # the resumed run logs into its own directory, after the first part's log; no second run dir
+    log = (out / "train.log").read_text()
+    assert log.startswith(log_before) and "resumed" in log[len(log_before):]
+    assert not (tmp_path / "outputs").exists()
+    assert (out / ".hydra" / "resume" / "overrides.yaml").exists()  # the run's own .hydra/ kept as it was
+    # resuming it again: finished, said so, nothing rewritten
+    before = (out / "summary.json").stat().st_mtime_ns
+    r = _train([f"resume={out}"], cwd=tmp_path)
+    assert r.returncode == 0 and "this run finished" in r.stderr + r.stdout
+    assert (out / "summary.json").stat().st_mtime_ns == before
+
+
+def test_cli_resume_of_a_missing_directory_creates_nothing(tmp_path):
+    r = _train([f"resume={tmp_path / 'nowhere'}"], cwd=tmp_path)
+    assert r.returncode != 0 and "no such run directory" in r.stderr
+    assert not (tmp_path / "nowhere").exists() and not (tmp_path / "outputs").exists()
+
+
+def test_cli_negative_budget_fails_with_the_key(tmp_path):
+    r = _train(["frames=-5", f"hydra.run.dir={tmp_path / 'run'}"], cwd=tmp_path, timeout=120)
+    assert r.returncode != 0 and "frames=-5 is out of range" in r.stderr
 
 
 def test_cli_multirun_joblib(tmp_path):
@@ -90,20 +112,6 @@ def test_defaults_follow_the_paper():
     assert cfg.algo.ent_coef == 0.001 and cfg.algo.n_steps == 2048 and cfg.algo.batch_size == 64
     assert cfg.eval.episodes == 50
     assert (cfg.causal.T, cfg.causal.F_s, cfg.causal.Q_s, cfg.causal.phi_causal) == (10, 600, 600, 0.7)
-
-
-def test_resume_keeps_the_behaviour_of_a_checkpoint_older_than_a_key():
-    from omegaconf import OmegaConf
-
-    from vacerl_rl.train import saved_config
-
-    cfg = OmegaConf.to_container(_compose([]), resolve=True)
-    assert cfg["causal"]["tf_length_buckets"] is True  # new runs: Phase 1 batches by length
-    old = {**cfg, "causal": {k: v for k, v in cfg["causal"].items() if k != "tf_length_buckets"}}
-    assert saved_config({"cfg": old}).causal.tf_length_buckets is False  # started before the key
-    assert saved_config({"cfg": cfg}).causal.tf_length_buckets is True
-    cfg["causal"]["tf_length_buckets"] = False
-    assert saved_config({"cfg": cfg}).causal.tf_length_buckets is False
 
 
 def test_every_config_file_ships_in_the_wheel():

@@ -28,15 +28,15 @@ def _rows(path):
 
 
 def _base(method):
-    return [f"exploration={method}", "algo=ppo_small", "algo.n_epochs=2", "frames=2048", "causal.head_frames=512",
-            "causal.rebuild_every=512", "eval.episodes=5", "eval.every=768", "logger.progress=false", *TINY_CAUSAL]
+    return [f"exploration={method}", "algo=ppo_small", "algo.n_epochs=2", "frames=2048", "schedule.head_frames=512",
+            "schedule.rebuild_every=512", "eval.episodes=5", "eval.every=768", "logger.progress=false", *TINY_CAUSAL]
 
 
 VEC = ["algo.num_envs=4", "algo.n_steps=64"]  # 4 envs in one vectorised env, 256 frames a batch
 
 
 @pytest.mark.parametrize("method,extra", [("vacerl", []), ("attention", []), ("rnd", []), ("count", []),
-                                          ("cai", []), ("vacerl", [*VEC, "causal.once_per_episode=true"])],
+                                          ("cai", []), ("vacerl", [*VEC, "exploration.once_per_episode=true"])],
                          ids=["vacerl", "attention", "rnd", "count", "cai", "vacerl-1/ep-4envs"])
 def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method, extra):
     full = Runner(_cfg(_base(method) + extra), tmp_path / "full")
@@ -54,9 +54,9 @@ def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method, extra):
     for (name, a), (_, b) in zip(full.actor.state_dict().items(), resumed.actor.state_dict().items()):
         assert torch.equal(a, b), name  # the same policy, bit for bit
     if method != "rnd":
-        assert str(full.transform.state_dict()) == str(resumed.transform.state_dict())
+        assert str(full.exploration.transform.state_dict()) == str(resumed.exploration.transform.state_dict())
     if extra:  # the once-per-episode flags of the 4 envs went through the checkpoint
-        assert full.transform.paid.shape == (4, full.transform.graph.num_nodes)
+        assert full.exploration.bonus.paid.shape == (4, full.exploration.bonus.graph.num_nodes)
 
 
 def test_resume_through_the_cli_entry_point(tmp_path):
@@ -99,7 +99,7 @@ def test_no_success_yet_keeps_collecting(tmp_path):
     # MG-2 is never solved by 768 random frames: the rounds say so and the run ends normally
     out = tmp_path / "run"
     s = run(_cfg(["task=MG-2", "exploration=vacerl", "algo.n_steps=128", "algo.n_epochs=1", "frames=768",
-                  "causal.head_frames=256", "causal.rebuild_every=256", "eval.episodes=1",
+                  "schedule.head_frames=256", "schedule.rebuild_every=256", "eval.episodes=1",
                   "logger.progress=false", *TINY_CAUSAL]), out)
     rounds = _rows(out / "rounds.csv")
     assert len(rounds) == 2 and all(int(r["episodes"]) == 0 and int(r["nodes"]) == 0 for r in rounds)
@@ -117,8 +117,8 @@ def test_sigterm_saves_a_checkpoint(tmp_path):
         timer.cancel()
     assert s["interrupted"] and 0 < s["frames"] < 100000
     state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
-    assert state["frames"] == s["frames"]
-    assert state["transform"] is not None  # the SimHash counts travel with the checkpoint
+    assert state["loop"]["frames"] == s["frames"]
+    assert state["components"]["exploration"]["transform"] is not None  # the SimHash counts travel with it
 
 
 def test_unknown_exploration_names_the_options(tmp_path):
@@ -126,3 +126,51 @@ def test_unknown_exploration_names_the_options(tmp_path):
     cfg.exploration.name = "curiosity"
     with pytest.raises(ValueError, match="curiosity.*none, count, rnd, attention, cai, vacerl"):
         Runner(cfg, tmp_path)
+
+
+def test_resuming_a_finished_run_leaves_it_untouched(tmp_path, caplog):
+    out = tmp_path / "run"
+    first = run(_cfg(_base("count") + ["checkpoint.every=512"]), out)
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    with caplog.at_level("WARNING", logger="vacerl_rl.train"):
+        again = run(_cfg([f"resume={out}"]), "ignored")
+    assert again["already_finished"] and again["eval_return"] == first["eval_return"]
+    assert any("this run finished" in m for m in caplog.messages)
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_an_old_checkpoint_format_is_refused(tmp_path):
+    part = tmp_path / "part"
+    run(_cfg(_base("none") + ["stop_after_frames=512"]), part)
+    state = torch.load(part / "checkpoint.pt", weights_only=False)
+    state["format"] = 1
+    torch.save(state, part / "checkpoint.pt")
+    with pytest.raises(ValueError, match="checkpoint format 1.*start a new run"):
+        run(_cfg([f"resume={part}"]), "ignored")
+
+
+@pytest.mark.parametrize("override,name", [("frames=-5", "frames=-5"), ("frames=0", "frames=0"),
+                                           ("causal.M=1", "causal.M=1"), ("causal.phi_sim=1.5", "causal.phi_sim=1.5"),
+                                           ("schedule.rebuild_every=0", "schedule.rebuild_every=0"),
+                                           ("algo.n_steps=0", "algo.n_steps=0"), ("eval.episodes=0", "eval.episodes=0"),
+                                           ("exploration.alpha=-1", "exploration.alpha=-1.0")])
+def test_out_of_range_values_fail_before_the_run_dir_exists(tmp_path, override, name):
+    method = "count" if override.startswith("exploration") else "none"
+    with pytest.raises(ValueError, match=f"{name}.*valid"):
+        Runner(_cfg([f"exploration={method}", override]), tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_missing_extra_logger_names_its_install(tmp_path, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_tensorboard(name, *args, **kwargs):
+        if name.startswith("torch.utils.tensorboard") or name == "tensorboard":
+            raise ModuleNotFoundError("No module named 'tensorboard'")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_tensorboard)
+    with pytest.raises(ImportError, match=r"pip install 'vacerl_rl\[tensorboard\]'"):
+        Runner(_cfg(["exploration=none", "logger=tensorboard"]), tmp_path / "run")

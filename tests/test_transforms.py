@@ -38,6 +38,14 @@ def fl_step(cell: int, action: int) -> torch.Tensor:
     return torch.cat([OBS[cell], ACT[action]])
 
 
+def visit(t, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+    """The steps through ``t`` in order, as a flat collected batch (counted); their bonuses."""
+    n = obs.shape[0]
+    td = TensorDict({"observation": obs, "action": act,
+                     "next": {"reward": torch.zeros(n, 1), "done": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
+    return t(td)["next", "intrinsic_reward"].squeeze(-1)
+
+
 def chain_graph() -> CausalGraph:
     """root (cell 14, right) <- (cell 10, down) <- (cell 6, down) <- (cell 2, down); (cell 0, left)
     is a node outside the tree. Nodes are in descending score, causes above their effects (the
@@ -61,7 +69,9 @@ def test_causal_reward_exact_values_depths_and_repeats():
     cells = [(2, 1), (6, 1), (10, 1), (10, 1), (14, 2), (0, 0), (5, 3), (10, 1), (2, 1)]
     obs = torch.stack([OBS[c] for c, _ in cells])
     act = torch.tensor([a for _, a in cells])
-    r = t._bonus(obs, act)
+    assert t.bonus(obs, act).tolist() == visit(t, obs, act).tolist()  # bonus() counts nothing
+    t = CausalRewardTransform(g, alpha=alpha, r_goal=1.0)
+    r = visit(t, obs, act)
     r0 = alpha / 3
     expected = [(1 - 2 * r0) / 1, (1 - r0) / 1, 1.0, 1 / math.sqrt(2), 0.0, 0.0, 0.0, 1 / math.sqrt(3),
                 (1 - 2 * r0) / math.sqrt(2)]
@@ -70,20 +80,21 @@ def test_causal_reward_exact_values_depths_and_repeats():
     assert CausalRewardTransform.expected(3, 3, 2, alpha=alpha) == pytest.approx(expected[-1])
 
 
-def test_causal_reward_env_step_equals_batch_and_replay_sample():
+def test_causal_reward_env_step_equals_batch_and_replay_buffer_is_refused():
     g = chain_graph()
-    env = make_env("FL-4x4", seed=3).append_transform(CausalRewardTransform(g, alpha=0.2))
+    env = make_env("FL-4x4", seed=3).append_transform(Compose(CausalRewardTransform(g, alpha=0.2), AddIntrinsicReward()))
     torch.manual_seed(0)
     td = env.rollout(300, break_when_any_done=False)
     got = td["next", "intrinsic_reward"].clone()
     assert (got > 0).any()
-    # the same steps through a fresh transform, as a collected batch
-    plain = td.clone()
-    plain["next", "reward"] = plain["next", "reward"] - got
+    torch.testing.assert_close(td["next", "reward"], td["next", "success"].float() + got)  # the mixer added it
+    # the same steps through a fresh transform, as a collected batch: the bonus key only
+    plain = td.clone().exclude(("next", "intrinsic_reward"))
+    plain["next", "reward"] = td["next", "success"].float()
     fresh = CausalRewardTransform(g, alpha=0.2)
     out = fresh(plain.clone())
     torch.testing.assert_close(out["next", "intrinsic_reward"], got)
-    torch.testing.assert_close(out["next", "reward"], td["next", "reward"])
+    torch.testing.assert_close(out["next", "reward"], plain["next", "reward"])  # the reward untouched
     # a [B, T] batch is read time-major, as SerialEnv steps it
     senv = TransformedEnv(SerialEnv(2, [lambda: make_env("FL-4x4", seed=1), lambda: make_env("FL-4x4", seed=2)]),
                           CausalRewardTransform(g, alpha=0.2))
@@ -91,21 +102,21 @@ def test_causal_reward_env_step_equals_batch_and_replay_sample():
     btd = senv.rollout(200, break_when_any_done=False)
     assert btd.batch_size == torch.Size([2, 200])
     fresh = CausalRewardTransform(g, alpha=0.2)
-    plain = btd.clone()
-    plain["next", "reward"] = plain["next", "reward"] - btd["next", "intrinsic_reward"]
-    torch.testing.assert_close(fresh(plain)["next", "intrinsic_reward"], btd["next", "intrinsic_reward"])
+    torch.testing.assert_close(fresh(btd.clone())["next", "intrinsic_reward"], btd["next", "intrinsic_reward"])
     senv.close()
-    # on a replay-buffer sample (the transform applied at sampling time)
+    # a replay buffer samples out of order and would count again: refused, with what to do instead
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(1000), batch_size=50)
-    plain = td.clone()
-    plain["next", "reward"] = plain["next", "reward"] - got
-    del plain["next", "intrinsic_reward"]
-    rb.extend(plain)
+    rb.extend(plain.clone())
     rb.append_transform(CausalRewardTransform(g, alpha=0.2))
+    with pytest.raises(RuntimeError, match="AddIntrinsicReward"):
+        rb.sample()
+    # the supported way: the bonus stored at collection, mixed in on sampling
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(1000), batch_size=50)
+    rb.extend(out.clone())
+    rb.append_transform(AddIntrinsicReward(scale=0.5))
     sample = rb.sample()
-    check = CausalRewardTransform(g, alpha=0.2)
-    expected = check._bonus(sample["observation"], sample["action"])
-    torch.testing.assert_close(sample["next", "intrinsic_reward"].squeeze(-1), expected)
+    torch.testing.assert_close(sample["next", "reward"],
+                               sample["next", "success"].float() + 0.5 * sample["next", "intrinsic_reward"])
 
 
 def farm_graph() -> CausalGraph:
@@ -163,7 +174,6 @@ def test_causal_reward_once_per_episode_bounds_farming(num_envs):
     # the same steps as a batch ([T] or [4, T]) through a fresh transform: identical values and counts
     fresh = CausalRewardTransform(g, alpha=0.2, once_per_episode=True)
     plain = td.clone()
-    plain["next", "reward"] = plain["next", "reward"] - td["next", "intrinsic_reward"]
     torch.testing.assert_close(fresh(plain)["next", "intrinsic_reward"], td["next", "intrinsic_reward"])
     assert fresh.counts.tolist() == t.counts.tolist()
     # Eq. 6 as written pays the wall bump at cell 0 many times in one episode
@@ -203,7 +213,6 @@ def test_causal_reward_one_env_step_is_bit_identical_to_batch(task, once):
     assert int((r > 0).sum()) >= 50 and int(td["next", "done"].sum()) >= 3  # many paying steps, several episodes
     fresh = CausalRewardTransform(g, once_per_episode=once)
     plain = td.clone()
-    plain["next", "reward"] = plain["next", "reward"] - r
     assert torch.equal(fresh(plain)["next", "intrinsic_reward"], r)
     assert torch.equal(fresh.counts, t.counts)
 
@@ -250,13 +259,13 @@ def _fl_env():
 def test_causal_reward_state_dict_round_trip_and_update_graph():
     g = chain_graph()
     t = CausalRewardTransform(g, alpha=0.1)
-    t._bonus(torch.stack([OBS[10], OBS[10], OBS[6]]), torch.tensor([1, 1, 1]))
+    visit(t, torch.stack([OBS[10], OBS[10], OBS[6]]), torch.tensor([1, 1, 1]))
     t2 = CausalRewardTransform()
     t2.load_state_dict(t.state_dict())
     assert t2.counts.tolist() == t.counts.tolist() == [0, 0, 1, 2, 0]
     assert t2.graph.depth.tolist() == g.depth.tolist() and t2.alpha == 0.1
     obs, act = torch.stack([OBS[10], OBS[2]]), torch.tensor([1, 1])
-    assert t2._bonus(obs, act).tolist() == t._bonus(obs, act).tolist()
+    assert t2.bonus(obs, act).tolist() == t.bonus(obs, act).tolist()
     # a new graph keeps the counts of the nodes that persist (cell 10 / down), not the others
     steps = torch.stack([fl_step(14, 2), fl_step(10, 1), fl_step(9, 2)])
     adj = torch.zeros(3, 3, dtype=torch.bool)
@@ -265,7 +274,7 @@ def test_causal_reward_state_dict_round_trip_and_update_graph():
                                 torch.tensor([float("inf"), .5, .4]), adj, "exact", 4)
     t.update_graph(g2)
     assert t.counts.tolist() == [0, 3, 0]
-    r = t._bonus(OBS[10][None], torch.tensor([1]))
+    r = t.bonus(OBS[10][None], torch.tensor([1]))
     assert float(r) == pytest.approx((1 - 0.1 / 2) / 2)  # depth 2 of height 2, 4th visit
 
 
@@ -279,7 +288,9 @@ def test_simhash_count_values_and_batch_equivalence():
     t = SimHashCountTransform(k=256, alpha=0.5, n_actions=4)
     obs = torch.stack([OBS[0], OBS[0], OBS[1], OBS[0], OBS[0]])
     act = torch.tensor([0, 0, 0, 1, 0])
-    r = t._bonus(obs, act)
+    assert t.bonus(obs, act).tolist() == visit(t, obs, act).tolist()  # bonus() counts nothing
+    t = SimHashCountTransform(k=256, alpha=0.5, n_actions=4)
+    r = visit(t, obs, act)
     assert r.tolist() == pytest.approx([0.5, 0.5 / math.sqrt(2), 0.5, 0.5, 0.5 / math.sqrt(3)])
     assert t.count(OBS[[0]], torch.tensor([0])).tolist() == [3]
     check_env_specs(make_env("FL-4x4", seed=0).append_transform(SimHashCountTransform(alpha=0.5, n_actions=4)))
@@ -288,11 +299,10 @@ def test_simhash_count_values_and_batch_equivalence():
     td = env.rollout(200, break_when_any_done=False)
     fresh = SimHashCountTransform(alpha=0.5, n_actions=4)
     plain = td.clone()
-    plain["next", "reward"] = plain["next", "reward"] - td["next", "intrinsic_reward"]
     torch.testing.assert_close(fresh(plain)["next", "intrinsic_reward"], td["next", "intrinsic_reward"])
     t2 = SimHashCountTransform(alpha=0.5, n_actions=4)
     t2.load_state_dict(fresh.state_dict())
-    assert t2._bonus(obs[:1], act[:1]).tolist() == fresh._bonus(obs[:1], act[:1]).tolist()
+    assert t2.bonus(obs[:1], act[:1]).tolist() == fresh.bonus(obs[:1], act[:1]).tolist()
 
 
 def test_simhash_counts_exact_across_side_table_flushes():
@@ -310,9 +320,9 @@ def test_simhash_counts_exact_across_side_table_flushes():
         for code in fp:
             seen[code] = seen.get(code, 0) + 1
             expected.append(1.0 / math.sqrt(seen[code]))
-        assert t._bonus(obs, torch.zeros(obs.shape[0], 0)).tolist() == pytest.approx(expected)
+        assert visit(t, obs, torch.zeros(obs.shape[0], 0)).tolist() == pytest.approx(expected)
         if step == 30:
-            t._bonus(torch.randn(1, 12, generator=g), torch.zeros(1, 0))  # one fresh code, still in the side table
+            visit(t, torch.randn(1, 12, generator=g), torch.zeros(1, 0))  # one fresh code, still in the side table
             assert t._side_keys.numel() > 0
             t2 = SimHashCountTransform(k=64, alpha=1.0, n_actions=None)
             t2.side_capacity = 3
@@ -328,7 +338,7 @@ def test_simhash_merges_similar_steps_only():
     x = torch.randn(1, 30)
     near = x * 2.0  # SimHash is scale invariant: the same code
     far = -x
-    t._bonus(x, torch.zeros(1, 0))
+    visit(t, x, torch.zeros(1, 0))
     assert t.count(near, torch.zeros(1, 0)).tolist() == [1]
     assert t.count(far, torch.zeros(1, 0)).tolist() == [0]
 
@@ -336,10 +346,10 @@ def test_simhash_merges_similar_steps_only():
 def test_attention_reward_values():
     t = AttentionRewardTransform(alpha=0.1, mode="exact", n_actions=4)
     t.update_table(torch.stack([fl_step(1, 2), fl_step(5, 1)]), torch.tensor([0.8, 0.2]))
-    r = t._bonus(torch.stack([OBS[1], OBS[5], OBS[1], OBS[3]]), torch.tensor([2, 1, 2, 0]))
+    r = visit(t, torch.stack([OBS[1], OBS[5], OBS[1], OBS[3]]), torch.tensor([2, 1, 2, 0]))
     assert r.tolist() == pytest.approx([0.08, 0.02, 0.08 / math.sqrt(2), 0.0])
     t.update_table(torch.stack([fl_step(5, 1)]), torch.tensor([0.5]))  # counts carried over
-    assert float(t._bonus(OBS[[5]], torch.tensor([1]))) == pytest.approx(0.05 / math.sqrt(2))
+    assert float(t.bonus(OBS[[5]], torch.tensor([1]))) == pytest.approx(0.05 / math.sqrt(2))
 
 
 def test_cai_reward_values_and_labels():
@@ -349,9 +359,9 @@ def test_cai_reward_values_and_labels():
     act = torch.tensor([0, 1] * 128)
     act[torch.arange(256) % 4 == 3] = torch.tensor([0, 1] * 32)  # both actions in cell 3
     label = (obs[:, 3] == 1) & (act == 1)  # only action 1 in cell 3 leads to the goal
-    assert float(t._bonus(obs[:1], act[:1])) == 0.0  # not fitted yet
+    assert float(t.bonus(obs[:1], act[:1])) == 0.0  # not fitted yet
     t.fit(obs, act, label, epochs=300, lr=1e-2, generator=torch.Generator().manual_seed(0))
-    r = t._bonus(torch.eye(4), torch.tensor([1, 1, 1, 1]))
+    r = t.bonus(torch.eye(4), torch.tensor([1, 1, 1, 1]))
     assert float(r[3]) > 0.5 and float(r[:3].max()) < 0.1 * float(r[3])
     batch = TensorDict({"collector": {"traj_ids": torch.tensor([0, 0, 0, 1, 1, 2, 2])},
                         "next": {"success": torch.tensor([0, 0, 1, 0, 0, 0, 1], dtype=torch.bool)}}, [7])

@@ -35,6 +35,7 @@ __all__ = [
     "CheckpointConfig",
     "TrainConfig",
     "register_configs",
+    "typed_config",
     "to_objects",
 ]
 
@@ -133,7 +134,23 @@ def register_configs() -> None:
     cs.store(group="schedule", name="default", node=ScheduleConfig)
 
 
+def typed_config(cfg: DictConfig | dict) -> DictConfig:
+    """A plain config (as a checkpoint stores it) merged into the schemas, so it is validated as a
+    composed one is: ``algo`` into :class:`~vacerl_rl.algos.ppo.PPOConfig`, ``exploration`` into
+    its method's dataclass."""
+    plain = OmegaConf.create(cfg) if isinstance(cfg, dict) else cfg
+    schema = OmegaConf.structured(TrainConfig)
+    schema.algo = OmegaConf.structured(PPOConfig)
+    name = plain.exploration.name
+    if name not in EXPLORATIONS:
+        raise ValueError(f"Unknown exploration {name!r}; valid: {', '.join(EXPLORATIONS)}")
+    schema.exploration = OmegaConf.structured(EXPLORATIONS[name].config_class)
+    return OmegaConf.merge(schema, plain)
+
+
 def to_objects(cfg: DictConfig) -> TrainConfig:
     """The composed config as its dataclasses, every range checked (the first bad value raises a
     ``ValueError`` that names it)."""
+    if OmegaConf.get_type(cfg) is not TrainConfig or OmegaConf.get_type(cfg, "algo") is dict:
+        cfg = typed_config(cfg)
     return OmegaConf.to_object(cfg)

@@ -96,9 +96,9 @@ class CausalDiscoveryConfig:
 
     def __post_init__(self) -> None:
         check("causal.M", self.M, self.M >= 2, "an integer >= 2 (the root and at least one crucial step)")
-        for name in ("phi_sim", "phi_causal"):
-            v = getattr(self, name)
-            check(f"causal.{name}", v, 0.0 < v < 1.0, "a number in (0, 1)")
+        check("causal.phi_sim", self.phi_sim, 0.0 < self.phi_sim < 1.0, "a number in (0, 1)")
+        check("causal.phi_causal", self.phi_causal, 0.0 < self.phi_causal <= 1.0,
+              "a number in (0, 1] (1: no edge passes)")
         if self.mode is not None:
             check_choice("causal.mode", self.mode, SIM_MODES)
         check_choice("causal.attention_source", self.attention_source, ("decoder", "encoder"))
