@@ -1,0 +1,31 @@
+"""The private torchrl attributes behind exact resume (vacerl_rl/_torchrl_private.py): if a torchrl
+upgrade renames them, this fails here, not as a silently inexact resume."""
+
+import gymnasium as gym
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+
+from vacerl_rl._torchrl_private import collector_carrier, gym_env, set_collector_carrier, set_gym_env
+from vacerl_rl.envs import make_env
+
+
+def test_collector_carries_a_tensordict_between_batches():
+    env = make_env("FL-4x4", seed=0)
+    col = Collector(env, None, frames_per_batch=16, total_frames=32)
+    it = iter(col)
+    next(it)
+    carrier = collector_carrier(col)
+    assert isinstance(carrier, TensorDictBase) and "observation" in carrier.keys()
+    set_collector_carrier(col, carrier.clone())
+    assert collector_carrier(col) is not carrier
+    col.shutdown()
+
+
+def test_gym_env_behind_the_wrapper():
+    env = make_env("FL-4x4", seed=0)
+    inner = gym_env(env)
+    assert isinstance(inner, gym.Env)
+    set_gym_env(env, inner)
+    assert gym_env(env) is inner
+    vec = make_env("FL-4x4", seed=0, num_envs=2)
+    assert isinstance(gym_env(vec), gym.vector.VectorEnv)
