@@ -107,10 +107,9 @@ def transform_ratio(task: str, frames: int, M: int, once_per_episode: bool = Fal
         with tempfile.TemporaryDirectory() as d:
             runner = Runner(cfg, d)
             if with_transform:
-                # the bonus is computed and written but kept out of the reward: both runs then take
+                # the bonus is computed and written but not mixed into the reward: both runs then take
                 # the same steps (same resets, same updates), so the ratio is the transform's cost alone
-                runner.env.append_transform(CausalRewardTransform(graph, once_per_episode=once_per_episode,
-                                                                  add_to_reward=False))
+                runner.env.append_transform(CausalRewardTransform(graph, once_per_episode=once_per_episode))
             out.append(runner.train()["fps"])
             weights.append(torch.cat([q.detach().reshape(-1) for q in runner.actor.parameters()]))
     if not all(torch.equal(w, weights[0]) for w in weights):

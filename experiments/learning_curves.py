@@ -16,7 +16,7 @@ import logging
 from pathlib import Path
 
 from omegaconf import OmegaConf
-from table1 import method_label  # experiments/ is on sys.path when this runs as a script
+from table1 import head_commit, method_label  # experiments/ is on sys.path when this runs as a script
 
 log = logging.getLogger("learning_curves")
 REPO = Path(__file__).resolve().parent.parent
@@ -89,7 +89,8 @@ def main() -> None:
     results = REPO / "experiments" / "results"
     fig.savefig(results / f"{args.row}_curves.png", dpi=120)
     lines = [f"# {args.row} learning curves: eval return (50 episodes) at each evaluation", "",
-             f"`python experiments/learning_curves.py --row {args.row}`", "",
+             f"`python experiments/learning_curves.py --row {args.row}`",
+             f"Commit: {head_commit()} (the code of each cell: findings.md).", "",
              "| method | seed | finished | frames: return |", "|---|---|---|---|"]
     for (method, seed), (pts, finished) in sorted(data.items()):
         lines.append(f"| {method} | {seed} | {'yes' if finished else 'no'} | "

@@ -1,7 +1,7 @@
 """Table 1 rows (FL-4x4, FL-8x8, MH-1, ...): every method × both PPO settings × seeds, then the table.
 
     python experiments/table1.py run --row fl4x4 --seeds 0 1 2 3 4 --jobs 2
-    python experiments/table1.py run --row fl4x4 --methods vacerl --tag ep causal.once_per_episode=true
+    python experiments/table1.py run --row fl4x4 --methods vacerl --tag ep exploration.once_per_episode=true
     python experiments/table1.py table            # writes experiments/results/table1.md
 
 ``run`` is one Hydra multirun (joblib launcher) per row into ``multirun/table1_<row>/``; ``table``
@@ -37,13 +37,24 @@ PAPER = {  # Table 1 of the paper, ×100, mean ± std over 3 runs: PPO, Count, R
 ROWS = {"fl4x4": "FL-4x4", "fl8x8": "FL-8x8", "mh1": "MH-1", "mg1": "MG-1", "mg2": "MG-2"}
 
 
+def head_commit() -> str:
+    """The short hash of the checkout's HEAD (``unknown`` outside a git checkout)."""
+    r = subprocess.run(["git", "rev-parse", "--short=7", "HEAD"], cwd=REPO, capture_output=True, text=True)
+    return r.stdout.strip() or "unknown"
+
+
 def method_label(cfg) -> str:
     """The column of a run: its exploration name, with VACERL's reward variant when it has one."""
     method = str(cfg.exploration.name)
-    if method == "vacerl" and float(cfg.causal.get("bonus_scale", 1.0)) != 1.0:
-        method = f"vacerl×{float(cfg.causal.bonus_scale):g}"
-    if method.startswith("vacerl") and cfg.causal.get("once_per_episode", False):
-        method += " 1/ep"  # causal.once_per_episode=true: a node pays once per episode
+    if method != "vacerl":
+        return method
+    # the reward keys, in the exploration group (or the causal group of runs made before the split)
+    scale = cfg.exploration.get("scale", cfg.get("causal", {}).get("bonus_scale", 1.0))
+    once = cfg.exploration.get("once_per_episode", cfg.get("causal", {}).get("once_per_episode", False))
+    if float(scale) != 1.0:
+        method = f"vacerl×{float(scale):g}"
+    if once:
+        method += " 1/ep"  # a node pays once per episode
     return method
 
 
@@ -72,7 +83,8 @@ def table(args) -> None:
     methods = METHODS + sorted({k[2] for k in runs if k[2] not in METHODS})
     lines = ["# Table 1 rows: final evaluation return ×100 (50 episodes), mean ± std over seeds", "",
              "Command: `python experiments/table1.py run --row <row> --seeds 0 1 2 3 4` then "
-             "`python experiments/table1.py table`.", "",
+             "`python experiments/table1.py table`.",
+             f"Commit: {head_commit()} (the code of each cell: findings.md).", "",
              "| task | PPO setting | seeds | PPO | Count | RND | ATTENTION | CAI | VACERL |"
              + "".join(f" {m.upper()} |" for m in methods[len(METHODS):]),
              "|---|---|---|---|---|---|---|---|---|" + "---|" * (len(methods) - len(METHODS))]

@@ -1,7 +1,7 @@
-"""Causal discovery on synthetic episodes of known structure (issue 3's recovery tests).
+"""Causal discovery on synthetic episodes of known structure.
 
-The chain and fork recovery at the paper's schedule is not reached yet: Phase 1's attention does not
-single out the causal steps among 30 irrelevant kinds (see README, "Status"). Those tests are
+The chain and fork recovery at the paper's schedule is not reached: Phase 1's attention does not
+single out the causal steps among 30 irrelevant kinds (docs/design.md, "Phase 1"). Those tests are
 strict xfails, so they start failing, as a signal to flip them, the day the stage recovers them.
 """
 

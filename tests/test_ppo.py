@@ -39,7 +39,7 @@ def test_ppo_solves_frozenlake_4x4(tmp_path):
 
 
 def test_ppo_on_16_vectorised_envs_solves_frozenlake_4x4(tmp_path):
-    """The fast setting of the README (16 envs per batch, rollouts of 16 x 128 = 2,048 frames)."""
+    """The fast setting (16 envs per batch, rollouts of 16 x 128 = 2,048 frames)."""
     cfg = _cfg(["task=FL-4x4", "exploration=none", "algo.num_envs=16", "algo.n_steps=128", "frames=20000",
                 "eval.episodes=50", "seed=0", "logger.progress=false"])
     summary = run(cfg, tmp_path)

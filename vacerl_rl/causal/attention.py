@@ -1,4 +1,4 @@
-"""Phase 1: the StepTransformer and the attention score of every step (DESIGN section 4)."""
+"""Phase 1: the StepTransformer and the attention score of every step (docs/design.md, "Phase 1")."""
 
 from __future__ import annotations
 
@@ -152,7 +152,7 @@ def attention_scores(model: StepTransformer, steps: torch.Tensor, lengths: torch
     """``a_s`` of every source step, ``[E, L]`` (0 for padding and for each episode's last step).
 
     ``length_buckets``: episodes go through in batches sorted by length, so each pads to about its
-    own length (False: in buffer order, as before). In eval mode an episode's scores do not depend
+    own length (False: in buffer order). In eval mode an episode's scores do not depend
     on its batch, up to float rounding.
     """
     src, pad, _ = _sources(steps, lengths)

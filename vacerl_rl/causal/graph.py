@@ -44,7 +44,8 @@ class CausalGraph:
     Examples:
         >>> g = CausalGraph.from_nodes(torch.eye(3), torch.eye(3)[:, :2], torch.tensor([0, 1, 0]),
         ...     scores=torch.tensor([float("inf"), .5, .2]), adjacency=torch.tensor(
-        ...     [[0, 1, 0], [0, 0, 1], [0, 0, 0]], dtype=torch.bool), mode="exact", n_actions=2)
+        ...     [[0, 1, 0], [0, 0, 1], [0, 0, 0]], dtype=torch.bool), mode="exact", n_actions=2,
+        ...     attention_order=False)
         >>> g.depth.tolist(), g.height
         ([0, 1, 2], 2)
     """

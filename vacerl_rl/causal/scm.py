@@ -1,4 +1,4 @@
-"""Phase 2: structure learning of the SCM over the crucial steps (DESIGN section 4, after Ke et al.).
+"""Phase 2: structure learning of the SCM over the crucial steps (docs/design.md, "Phase 2", after Ke et al.).
 
 Samples come from the buffer B*: a sample is a position t of an episode whose step maps to node
 ``i = I(step_t)`` and that has an earlier mapped step. Its M slots hold, for each node j, the step

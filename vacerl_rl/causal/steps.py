@@ -1,4 +1,4 @@
-"""Step vectors, the ``is_sim`` grouping and the abstraction map I (DESIGN section 4).
+"""Step vectors, the ``is_sim`` grouping and the abstraction map I (docs/design.md, "Steps").
 
 A *step* is ``(o, a)``; its step vector is ``concat(flatten(o), a)`` with ``a`` one-hot for
 discrete actions. Three similarity modes:

@@ -1,4 +1,4 @@
-"""Phase 3: the causal tree rooted at the goal step (DESIGN section 4)."""
+"""Phase 3: the causal tree rooted at the goal step (docs/design.md, "Phase 3")."""
 
 from __future__ import annotations
 

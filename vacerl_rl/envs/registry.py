@@ -1,4 +1,4 @@
-"""Task registry: every task id of the paper as a TorchRL env (DESIGN section 3)."""
+"""Task registry: every task id of the paper as a TorchRL env (docs/design.md, "Tasks")."""
 
 from __future__ import annotations
 
@@ -192,7 +192,7 @@ def make_env(
     Args:
         task: one of :data:`TASKS` (``"FL-4x4"``, ``"MG-2"``, ``"FetchReach"``, ...).
         seed: seed of the env (maps, noise). ``None`` leaves it unseeded.
-        noisy_tv: add the Noisy-TV action (DESIGN section 3).
+        noisy_tv: add the Noisy-TV action (docs/design.md, "Tasks").
         device: device of the env's tensors.
         minihack_obs_key: MiniHack observation used as pixels.
         downsample: MiniHack image stride.

@@ -6,8 +6,8 @@ from typing import Any
 
 import torch
 
-from vacerl_rl.causal.steps import NodeIndex, match, obs_projection, step_vectors
 from vacerl_rl.causal.graph import CausalGraph
+from vacerl_rl.causal.steps import NodeIndex, match, obs_projection, step_vectors
 from vacerl_rl.transforms._base import IntrinsicRewardTransform, count_visits
 
 __all__ = ["AttentionRewardTransform"]

@@ -52,7 +52,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         >>> steps = torch.cat([obs[[15, 14, 10]], torch.eye(4)[[2, 2, 1]]], -1)  # goal, 2 nodes
         >>> adj = torch.tensor([[0, 1, 0], [0, 0, 1], [0, 0, 0]], dtype=torch.bool)
         >>> g = CausalGraph.from_nodes(steps, steps[:, :16], torch.tensor([2, 2, 1]),
-        ...     torch.tensor([float("inf"), .5, .4]), adj, "exact", 4)
+        ...     torch.tensor([float("inf"), .5, .4]), adj, "exact", 4, attention_order=False)
         >>> t = CausalRewardTransform(g)
         >>> t.node_rewards().tolist()  # depth 1 pays r_g, depth 2 r_g - r0 with r0 = alpha r_g / h
         [0.0, 1.0, 0.9994999766349792]
