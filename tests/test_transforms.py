@@ -109,8 +109,8 @@ def test_causal_reward_env_step_equals_batch_and_replay_buffer_is_refused():
     rb.extend(out.clone())
     rb.append_transform(AddIntrinsicReward(scale=0.5))
     sample = rb.sample()
-    torch.testing.assert_close(sample["next", "reward"],
-                               sample["next", "success"].float() + 0.5 * sample["next", "intrinsic_reward"])
+    bonus = sample["next", "intrinsic_reward"]
+    torch.testing.assert_close(sample["next", "reward"], sample["next", "success"].float().reshape(bonus.shape) + 0.5 * bonus)
 
 
 def farm_graph() -> CausalGraph:
