@@ -54,3 +54,17 @@ def test_on_disk_storage(tmp_path):
 def test_empty_buffer_error():
     with pytest.raises(ValueError, match="no successful episode"):
         SuccessBuffer(capacity=3, max_len=10).episodes()
+
+
+def test_failure_store_keeps_the_other_episodes_bounded():
+    buf = SuccessBuffer(capacity=1000, max_len=100, failure_capacity=7)
+    successes = _collect(buf, make_env("FL-4x4", seed=0), 64, 3000)
+    assert successes == len(buf) > 0
+    assert len(buf.failures) == 7 and buf.episodes_seen > successes + 7  # the ring kept the 7 latest
+    both = buf.episodes(with_failures=True)
+    assert both.shape[0] == len(buf) + 7
+    assert both["success"][:, 0].tolist() == [True] * len(buf) + [False] * 7
+    assert "success" not in buf.episodes().keys()
+    again = SuccessBuffer(capacity=1000, max_len=100, failure_capacity=7)
+    again.load_checkpoint_state(buf.checkpoint_state())
+    assert torch.equal(again.episodes(with_failures=True)["observation"], both["observation"])

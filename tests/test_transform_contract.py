@@ -167,3 +167,29 @@ def test_update_graph_reaches_the_transform_of_a_parallel_env(name):
         assert (penv.rollout(100, break_when_any_done=False)["next", "intrinsic_reward"] > 0).any()
     finally:
         penv.close()
+
+
+def _fl_env():
+    return make_env("FL-4x4", seed=0)
+
+
+@pytest.mark.timeout(180)
+def test_update_graph_reaches_a_multi_process_collector_through_postproc():
+    """Each worker of a MultiSyncCollector holds its own env copy; the transform passed as postproc
+    runs in the main process on every batch, so a graph update takes effect on the next batch."""
+    from torchrl.collectors import MultiSyncCollector
+
+    t = CausalRewardTransform(_graph(((14, 2), (5, 3))), alpha=0.2)  # a node no walk meets
+    col = MultiSyncCollector([_fl_env, _fl_env], None, frames_per_batch=400, total_frames=1200,
+                             postproc=Compose(t, AddIntrinsicReward()), cat_results="stack")
+    try:
+        batches = iter(col)
+        first = next(batches)
+        assert (first["next", "intrinsic_reward"] == 0).all()
+        t.update_graph(_graph())
+        second = next(batches)
+        bonus = second["next", "intrinsic_reward"]
+        assert (bonus > 0).any()
+        torch.testing.assert_close(second["next", "reward"], second["next", "success"].float().reshape(bonus.shape) + bonus)
+    finally:
+        col.shutdown()

@@ -372,3 +372,27 @@ def test_rnd_bonus_added_to_reward():
     env_reward = td["next", "success"].float().reshape(td["next", "reward"].shape)  # FrozenLake: 1 at the goal
     torch.testing.assert_close(td["next", "reward"], env_reward + 0.5 * td["next", "intrinsic_reward"])
     assert (td["next", "intrinsic_reward"] > 0).all()
+
+
+@pytest.mark.parametrize("num_envs", [1, 4])
+def test_episode_cap_bounds_every_episode_below_the_goal(num_envs):
+    g = farm_graph()  # four tree nodes, each worth about r_g: the uncapped bound would be about 4
+    t = CausalRewardTransform(g, alpha=0.2, once_per_episode=True, episode_cap=0.9)
+    total = float(t.node_rewards().sum())
+    assert total > 3.5 and t.factor == pytest.approx(0.9 / total)
+    env = make_env("FL-4x4", seed=1, num_envs=num_envs).append_transform(t)
+    torch.manual_seed(1)
+    td = env.rollout(400, break_when_any_done=False)
+    r = td["next", "intrinsic_reward"].reshape(num_envs, 400)
+    done = td["next", "done"].reshape(num_envs, 400)
+    worst = 0.0
+    for e in range(num_envs):
+        ends = done[e].nonzero().squeeze(-1).tolist()
+        for a, b in zip([-1, *ends], [*ends, done.shape[1] - 1]):
+            worst = max(worst, float(r[e, a + 1: b + 1].sum()))
+    assert 0 < worst <= 0.9 + 1e-6
+    # a small tree is not capped: the factor stays the scale
+    small = CausalRewardTransform(chain_graph(), scale=0.1, once_per_episode=True, episode_cap=0.9)
+    assert small.factor == 0.1
+    with pytest.raises(ValueError, match="once_per_episode=True"):
+        CausalRewardTransform(g, episode_cap=0.9)

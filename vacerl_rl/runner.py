@@ -60,7 +60,7 @@ ACTION_NAMES = {
 
 _METRIC_FIELDS = ["frames", "eval_return", "eval_success", "fps", "train_success_episodes"]
 _ROUND_FIELDS = ["round", "frames", "episodes", "nodes", "edges", "height", "tree_nodes", "discovery_s",
-                 "phase1_s", "phase2_s", "phase3_s"]
+                 "phase1_s", "phase2_s", "phase3_s", "reward_factor"]
 CHECKPOINT = "checkpoint.pt"
 #: the layout of ``checkpoint.pt``; a checkpoint of another layout is refused with a message
 CHECKPOINT_FORMAT = 2

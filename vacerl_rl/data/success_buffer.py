@@ -20,12 +20,16 @@ class SuccessBuffer(TensorDictReplayBuffer):
     ``"mask"`` ``[max_len]`` (True on real steps) and ``"length"``. Episodes that span two
     batches are stitched per trajectory id; an episode is kept only if its last step has
     ``("next", "success")``. The storage is a ring: past ``capacity`` the oldest episode goes.
+    With ``failure_capacity > 0`` the episodes that end without success (terminated or truncated)
+    go to a second ring of that size, :attr:`failures`, beside it: the evidence a contrast score of
+    the discovery stage compares against (docs/design.md, "Phase 1").
 
     Args:
         capacity: most episodes kept.
         max_len: padding length (the task's max steps).
         keys: per-step keys stored (default observation and action).
         scratch_dir: keep the storage on disk (``LazyMemmapStorage``) so a run resumes with it.
+        failure_capacity: most failed episodes kept (0: none).
 
     Examples:
         >>> from vacerl_rl.envs import make_env
@@ -38,9 +42,12 @@ class SuccessBuffer(TensorDictReplayBuffer):
     """
 
     def __init__(self, capacity: int, max_len: int, keys: tuple[str, ...] = ("observation", "action"),
-                 scratch_dir: str | None = None) -> None:
+                 scratch_dir: str | None = None, failure_capacity: int = 0) -> None:
         storage = LazyMemmapStorage(capacity, scratch_dir=scratch_dir) if scratch_dir else LazyTensorStorage(capacity)
         super().__init__(storage=storage, batch_size=None)
+        #: the failed episodes, or ``None`` when ``failure_capacity`` is 0
+        self.failures = (TensorDictReplayBuffer(storage=LazyTensorStorage(int(failure_capacity)), batch_size=None)
+                         if failure_capacity > 0 else None)
         self.max_len = int(max_len)
         self.step_keys = tuple(keys)
         self._partial: dict[int, TensorDictBase] = {}
@@ -74,7 +81,7 @@ class SuccessBuffer(TensorDictReplayBuffer):
         traj = batch.get(("collector", "traj_ids"))
         done = batch.get(("next", "done")).reshape(-1)
         success = batch.get(("next", "success")).reshape(-1)
-        kept = []
+        kept, failed = [], []
         for tid in torch.unique(traj).tolist():
             seg = batch[traj == tid].select(*self.step_keys)
             if tid in self._partial:
@@ -84,15 +91,20 @@ class SuccessBuffer(TensorDictReplayBuffer):
                 self.episodes_seen += 1
                 if bool(success[idx[-1]]):
                     kept.append(self._pad(seg))
+                elif self.failures is not None:
+                    failed.append(self._pad(seg))
             else:
                 self._partial[tid] = seg
         if kept:
             self.extend(torch.stack(kept))
+        if failed:
+            self.failures.extend(torch.stack(failed))
         return len(kept)
 
     def checkpoint_state(self) -> dict:
         """Everything a resumed run needs: the storage, the ring cursor, the partial episodes."""
-        return {"rb": self.state_dict(), "partial": dict(self._partial), "episodes_seen": self.episodes_seen}
+        return {"rb": self.state_dict(), "partial": dict(self._partial), "episodes_seen": self.episodes_seen,
+                "failures": self.failures[:] if self.failures is not None and len(self.failures) else None}
 
     def load_checkpoint_state(self, state: dict) -> None:
         """Restores :meth:`checkpoint_state` (into a buffer built with the same arguments)."""
@@ -100,15 +112,26 @@ class SuccessBuffer(TensorDictReplayBuffer):
             self.load_state_dict(state["rb"])
         self._partial = dict(state["partial"])
         self.episodes_seen = int(state["episodes_seen"])
+        if self.failures is not None and state.get("failures") is not None:
+            self.failures.extend(state["failures"])
 
-    def episodes(self) -> TensorDictBase:
+    def episodes(self, with_failures: bool = False) -> TensorDictBase:
         """All stored episodes as one ``[E, L]`` TensorDict, ``L`` the longest stored episode
-        (``"length"`` is ``[E, L]`` too, repeated), the input of :class:`~vacerl_rl.causal.CausalDiscovery`."""
+        (``"length"`` is ``[E, L]`` too, repeated), the input of :class:`~vacerl_rl.causal.CausalDiscovery`.
+
+        With ``with_failures`` the failed episodes follow the successful ones and ``"success"``
+        (``[E, L]``, repeated per episode) tells them apart.
+        """
         if len(self) == 0:
             raise ValueError("the SuccessBuffer holds no successful episode yet; keep collecting")
         items = self.storage.get(torch.arange(len(self)))
+        n_success = items.shape[0]
+        if with_failures and self.failures is not None and len(self.failures):
+            items = torch.cat([items, self.failures.storage.get(torch.arange(len(self.failures)))])
         E = items.shape[0]
         L = int(items.get("length").max())  # trimmed to the longest stored episode, not max_len
         fields = {k: items.get(k)[:, :L] for k in (*self.step_keys, "mask")}
         fields["length"] = items.get("length")[:, None].expand(E, L)
+        if with_failures:
+            fields["success"] = (torch.arange(E) < n_success)[:, None].expand(E, L)
         return TensorDict(fields, batch_size=[E, L])

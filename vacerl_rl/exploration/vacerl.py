@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import Optional
 
 import torch
 from tensordict import TensorDictBase
@@ -30,6 +31,8 @@ class VACERLConfig(ExplorationConfig):
         depth_alpha: ``alpha`` of ``r0 = alpha * r_g / h``, the step between two depths.
         scale: a factor on ``r+`` (1: Eq. 5-6 as written).
         once_per_episode: a node pays only on its first visit in an episode.
+        episode_cap: with ``once_per_episode``, the most an episode's intrinsic return totals, as a
+            fraction of ``r_g`` (``null``: no cap).
     """
 
     name: str = "vacerl"
@@ -37,10 +40,15 @@ class VACERLConfig(ExplorationConfig):
     depth_alpha: float = 0.001
     scale: float = 1.0
     once_per_episode: bool = False
+    episode_cap: Optional[float] = None
 
     def __post_init__(self) -> None:
         check("exploration.depth_alpha", self.depth_alpha, self.depth_alpha >= 0, "a number >= 0")
         check("exploration.scale", self.scale, self.scale >= 0, "a number >= 0")
+        if self.episode_cap is not None:
+            check("exploration.episode_cap", self.episode_cap, self.episode_cap > 0, "a number > 0, or null")
+            check("exploration.episode_cap", self.episode_cap, self.once_per_episode,
+                  "null unless exploration.once_per_episode=true (only then is an episode's return bounded)")
 
 
 @register
@@ -56,7 +64,7 @@ class VACERLExploration(ExplorationMethod):
         super().__init__(cfg, ctx)
         self.rounds = DiscoveryRounds(ctx)
         self.bonus = CausalRewardTransform(r_goal=cfg.r_goal, alpha=cfg.depth_alpha, scale=cfg.scale,
-                                           once_per_episode=cfg.once_per_episode)
+                                           once_per_episode=cfg.once_per_episode, episode_cap=cfg.episode_cap)
         self.transform = Compose(self.bonus, AddIntrinsicReward())
 
     @property
@@ -72,6 +80,7 @@ class VACERLExploration(ExplorationMethod):
         if graph is None:
             return result
         self.bonus.update_graph(graph)
+        result.row["reward_factor"] = self.bonus.factor
         if graph.num_nodes > 1 and graph.height == 0:
             strongest = float(torch.sigmoid(graph.eta[0, 1:]).max())
             log.warning("round %d: no node is a parent of the goal step (the strongest has sigma(eta) = %.2f, "

@@ -41,6 +41,10 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         alpha: ``alpha`` of ``r0``.
         scale: a factor on ``r+`` (1: Eq. 5-6 as written).
         once_per_episode: pay each node at most once per episode (False: Eq. 6 as written).
+        episode_cap: with ``once_per_episode``, the most an episode's intrinsic return can total,
+            as a fraction of ``r_g``: when ``scale * sum_k r_causal(k)`` over the tree exceeds
+            ``episode_cap * r_g``, the factor becomes ``episode_cap * r_g / sum_k r_causal(k)``
+            (``None``: no cap).
         obs_key, action_key, out_key: see :class:`IntrinsicRewardTransform`.
 
     Examples:
@@ -69,10 +73,16 @@ class CausalRewardTransform(IntrinsicRewardTransform):
 
     def __init__(self, graph: CausalGraph | None = None, *, r_goal: float = 1.0, alpha: float = 0.001,
                  scale: float = 1.0, obs_key: str = "observation", action_key: str = "action",
-                 out_key: str = "intrinsic_reward", once_per_episode: bool = False) -> None:
+                 out_key: str = "intrinsic_reward", once_per_episode: bool = False,
+                 episode_cap: float | None = None) -> None:
         super().__init__(obs_key, action_key, out_key)
         self.r_goal, self.alpha, self.scale = float(r_goal), float(alpha), float(scale)
         self.once_per_episode = bool(once_per_episode)
+        if episode_cap is not None and not self.once_per_episode:
+            raise ValueError(f"episode_cap={episode_cap} bounds an episode's intrinsic return only when a node pays "
+                             "once per episode: set once_per_episode=True, or episode_cap=None")
+        self.episode_cap = None if episode_cap is None else float(episode_cap)
+        self._factor = self.scale
         self.graph: CausalGraph | None = None
         self._k = 0  # nodes of the graph, as a plain int (a tensorclass attribute costs µs per step)
         self.counts = torch.zeros(0, dtype=torch.long)
@@ -103,6 +113,15 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         r0 = self.alpha * self.r_goal / h
         self._node_reward = torch.where(depth >= 1, self.r_goal - (depth - 1).clamp_min(0) * r0,
                                         torch.zeros(depth.shape))
+        self._factor = self.scale
+        total = float(self._node_reward.sum())
+        if self.episode_cap is not None and self.scale * total > self.episode_cap * self.r_goal:
+            self._factor = self.episode_cap * self.r_goal / total
+
+    @property
+    def factor(self) -> float:
+        """The factor on ``r_causal / sqrt(n)`` for the current graph: ``scale``, or less under ``episode_cap``."""
+        return self._factor
 
     def node_rewards(self) -> torch.Tensor:
         """``r_causal`` of each node (0 for the root and nodes outside the tree)."""
@@ -151,7 +170,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         """``scale * r_causal / sqrt(n)`` in float32 numpy: one formula for every path, so the
         one-env ``env.step`` path and the batch path agree to the bit (torch's vectorised sqrt can
         differ from numpy's by an ulp)."""
-        return np.float32(self.scale) * node_reward / np.sqrt(visits.astype(np.float32))
+        return np.float32(self._factor) * node_reward / np.sqrt(visits.astype(np.float32))
 
     def _pay(self, node: torch.Tensor, first: torch.Tensor | None = None, update: bool = True) -> torch.Tensor:
         """Counts every visit of ``node`` (in order; ``update=False``: reads the counts only) and
@@ -232,11 +251,14 @@ class CausalRewardTransform(IntrinsicRewardTransform):
     def get_extra_state(self) -> Any:
         return {"graph": self.graph.to_dict() if self.graph is not None else None,
                 "counts": self.counts.clone(), "r_goal": self.r_goal, "alpha": self.alpha, "scale": self.scale,
+                "episode_cap": self.episode_cap,
                 "once_per_episode": self.once_per_episode, "paid": self.paid.clone()}
 
     def set_extra_state(self, state: Any) -> None:
         self.r_goal, self.alpha = float(state["r_goal"]), float(state["alpha"])
         self.scale = float(state.get("scale", 1.0))
+        self.episode_cap = state.get("episode_cap")
+        self._factor = self.scale
         self.once_per_episode = bool(state.get("once_per_episode", False))
         self.graph, self._k = None, 0
         self.paid = torch.zeros(0, 0, dtype=torch.bool)
