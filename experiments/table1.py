@@ -55,6 +55,9 @@ def method_label(cfg) -> str:
         method = f"vacerl×{float(scale):g}"
     if once:
         method += " 1/ep"  # a node pays once per episode
+    cap = cfg.exploration.get("episode_cap", None)
+    if cap is not None:
+        method += f" cap{float(cap):g}"  # an episode's intrinsic return stays at most cap * r_g
     return method
 
 

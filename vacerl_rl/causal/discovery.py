@@ -16,9 +16,12 @@ from vacerl_rl._checks import check, check_choice
 from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, build_samples, edges_from_eta
-from vacerl_rl.causal.steps import SIM_MODES, greedy_group, match, obs_projection, step_vectors
+from vacerl_rl.causal.steps import SIM_MODES, greedy_group, match, obs_projection, similarity_matrix, step_vectors
 
-__all__ = ["CausalDiscoveryConfig", "CausalDiscovery"]
+__all__ = ["CausalDiscoveryConfig", "CausalDiscovery", "SCORES"]
+
+#: the Phase 1 scores that rank the candidate steps (docs/design.md, "Phase 1")
+SCORES = ("attention", "support", "contrast", "support_contrast", "contrast_attention")
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +68,18 @@ class CausalDiscoveryConfig:
             carries the encoding so the transforms match raw observations.
         encode_dim: size of that encoding.
         action_names: labels of the discrete actions, for the graph drawings.
+        score: what ranks the candidate steps: ``"attention"`` (the paper's ``D``),
+            ``"support"`` (the share of successful episodes holding a similar step),
+            ``"contrast"`` (that share minus the share among failed episodes),
+            ``"support_contrast"`` (support plus ``contrast_weight`` times contrast: among steps
+            that every successful episode holds, those rarer in failures rank first; a step as
+            common among failures as among successes keeps only its support)
+            or ``"contrast_attention"`` (contrast plus ``attention_weight`` times the attention
+            score over its maximum). Ties keep the attention order. The contrast scores need
+            failed episodes (``"success"`` False in the input); without them the stage uses
+            ``support`` and logs it.
+        attention_weight: the attention term's weight in ``contrast_attention``.
+        contrast_weight: the contrast term's weight in ``support_contrast``.
     """
 
     M: int = 8
@@ -93,8 +108,12 @@ class CausalDiscoveryConfig:
     encode_above: int = 1024
     encode_dim: int = 128
     action_names: List[str] = field(default_factory=list)
+    score: str = "attention"
+    attention_weight: float = 0.5
+    contrast_weight: float = 0.5
 
     def __post_init__(self) -> None:
+        check_choice("causal.score", self.score, SCORES)
         check("causal.M", self.M, self.M >= 2, "an integer >= 2 (the root and at least one crucial step)")
         check("causal.phi_sim", self.phi_sim, 0.0 < self.phi_sim < 1.0, "a number in (0, 1)")
         check("causal.phi_causal", self.phi_causal, 0.0 < self.phi_causal <= 1.0,
@@ -182,7 +201,41 @@ class CausalDiscovery(TensorDictModuleBase):
         steps = step_vectors(obs, episodes["action"], self.n_actions, proj)
         return steps, mask
 
-    def _nodes(self, steps, lengths, scores):
+    def _support(self, cand: torch.Tensor, steps: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """``[U]``: the share of the episodes (``steps [E, L, D]``, ``mask``) that hold a step
+        similar to each candidate; one similarity matrix against their distinct steps."""
+        E = steps.shape[0]
+        if E == 0 or cand.shape[0] == 0:
+            return torch.zeros(cand.shape[0])
+        uniq, inv = torch.unique(steps[mask], dim=0, return_inverse=True)
+        ep = torch.arange(E)[:, None].expand(mask.shape)[mask]
+        held = torch.zeros(uniq.shape[0], E)
+        held[inv, ep] = 1.0
+        out = torch.empty(cand.shape[0])
+        for s in range(0, cand.shape[0], 2048):  # bounded memory: [2048, distinct steps] at a time
+            sim = similarity_matrix(cand[s:s + 2048], uniq, self.cfg.mode, self.cfg.phi_sim, self.n_actions)
+            out[s:s + 2048] = ((sim.float() @ held) > 0).float().mean(-1)
+        return out
+
+    def _rank(self, uniq, D, steps, mask, fail_steps, fail_mask, info) -> torch.Tensor:
+        """The order in which greedy grouping walks the candidates ``uniq`` (attention ``D``)."""
+        order = torch.argsort(D, descending=True, stable=True)
+        score = self.cfg.score
+        if fail_steps.shape[0] == 0 and "contrast" in score:
+            log.info("causal.score=%s needs failed episodes and got none: ranking by support", score)
+            score = "support"
+        info["score"] = score
+        if score == "attention":
+            return order
+        value = self._support(uniq, steps, mask)
+        if "contrast" in score:
+            contrast = value - self._support(uniq, fail_steps, fail_mask)
+            value = value + self.cfg.contrast_weight * contrast if score == "support_contrast" else contrast
+        if score == "contrast_attention":
+            value = value + self.cfg.attention_weight * D.clamp_min(0) / D.max().clamp_min(1e-12)
+        return order[torch.argsort(value[order], descending=True, stable=True)]
+
+    def _nodes(self, steps, lengths, scores, fail_steps, fail_mask, info):
         cfg = self.cfg
         E, L, _ = steps.shape
         pos = torch.arange(L)[None]
@@ -191,7 +244,7 @@ class CausalDiscovery(TensorDictModuleBase):
         goal_steps = steps[torch.arange(E), last]
         uniq, inv = torch.unique(steps[cand_mask], dim=0, return_inverse=True)
         D = torch.full((uniq.shape[0],), -1.0).scatter_reduce(0, inv, scores[cand_mask], "amax")
-        order = torch.argsort(D, descending=True, stable=True)
+        order = self._rank(uniq, D, steps, pos < lengths[:, None], fail_steps, fail_mask, info)
         ep = torch.arange(E)[:, None].expand(E, L)[cand_mask]
         pairs = torch.unique(inv * E + ep)  # distinct (step, episode) pairs
         support = torch.bincount(pairs // E, minlength=uniq.shape[0])
@@ -205,17 +258,25 @@ class CausalDiscovery(TensorDictModuleBase):
         root = g_uniq[int(torch.argmax(g_cnt))]
         node_steps = torch.cat([root[None], uniq[order][kept]], dim=0)
         node_scores = torch.cat([torch.tensor([float("inf")]), D[order][kept]])
-        return node_steps, node_scores, (uniq[order], D[order])
+        dict_order = torch.argsort(D, descending=True, stable=True)
+        return node_steps, node_scores, (uniq[dict_order], D[dict_order])
 
     # ------------------------------------------------------------------ the stage
     def forward(self, episodes: TensorDictBase) -> TensorDictBase:
         if episodes.numel() == 0 or episodes.batch_size[0] == 0:
             raise ValueError("CausalDiscovery needs at least one successful episode; the buffer is empty")
-        steps, mask = self._step_vectors(episodes)
+        all_steps, all_mask = self._step_vectors(episodes)
+        if (all_mask.sum(-1) == 0).any():
+            raise ValueError(f"episode {int((all_mask.sum(-1) == 0).nonzero()[0])} has no real step (mask all False)")
+        succ = episodes.get("success")[:, 0].bool() if "success" in episodes.keys() else torch.ones(
+            episodes.batch_size[0], dtype=torch.bool)
+        if not succ.any():
+            raise ValueError("CausalDiscovery needs at least one successful episode; every episode has success=False")
+        steps, mask = all_steps[succ], all_mask[succ]
         lengths = mask.sum(-1)
-        if (lengths == 0).any():
-            raise ValueError(f"episode {int((lengths == 0).nonzero()[0])} has no real step (mask all False)")
-        info = {"round": self.round, "episodes": int(steps.shape[0])}
+        steps, mask = steps[:, : int(lengths.max())], mask[:, : int(lengths.max())]  # the successes' own width
+        self._failures = (all_steps[~succ], all_mask[~succ])
+        info = {"round": self.round, "episodes": int(steps.shape[0]), "failures": int((~succ).sum())}
         # Adam's second moments and the MLP's weights drift into denormal floats over thousands of
         # small steps, which slows every later step on x86 (bench_discovery case a: 47.7 s -> 28.5 s);
         # flushing them is exact enough (they are below 1e-38) and keeps every step at full speed.
@@ -225,7 +286,17 @@ class CausalDiscovery(TensorDictModuleBase):
         finally:
             if flushed:
                 torch.set_flush_denormal(False)
-        scores, node = info.pop("_scores"), info.pop("_node")
+        s_scores, s_node = info.pop("_scores"), info.pop("_node")
+        E, L = all_mask.shape
+        scores = torch.zeros(E, L)
+        node = torch.full((E, L), -1, dtype=torch.long)
+        scores[succ, : s_scores.shape[1]] = s_scores
+        node[succ, : s_node.shape[1]] = s_node
+        if (~succ).any():  # a failed episode's steps map to nodes by I; none is a goal step
+            fs, fm = self._failures
+            fnode = torch.full(fm.shape, -1, dtype=torch.long)
+            fnode[fm] = match(fs[fm], self.graph.steps, self.cfg.mode, self.cfg.phi_sim, self.n_actions)
+            node[~succ] = fnode
         info.update(nodes=self.graph.num_nodes, edges=self.graph.num_edges, height=self.graph.height,
                     tree_nodes=int((self.graph.depth >= 0).sum()))
         self.last_info = info
@@ -251,7 +322,7 @@ class CausalDiscovery(TensorDictModuleBase):
                                             cfg.tf_length_buckets)
             scores = attention_scores(self._tf, steps, lengths, source=cfg.attention_source,
                                       length_buckets=cfg.tf_length_buckets)
-            node_steps, node_scores, dictionary = self._nodes(steps, lengths, scores)
+            node_steps, node_scores, dictionary = self._nodes(steps, lengths, scores, *self._failures, info)
             K = node_steps.shape[0]
             node = torch.full((E, L), -1, dtype=torch.long)
             node[mask] = match(steps[mask], node_steps, cfg.mode, cfg.phi_sim, self.n_actions)

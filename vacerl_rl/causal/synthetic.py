@@ -20,6 +20,9 @@ def synthetic_episodes(
     distractor_prob: float = 0.0,
     noisy_tv: bool = False,
     seed: int = 0,
+    routes: list[list[list[tuple[int, int]]]] | None = None,
+    n_failures: int = 0,
+    jitter: float = 0.0,
 ) -> TensorDict:
     """Episodes whose causal steps occur in a required order, padded with irrelevant steps.
 
@@ -39,24 +42,45 @@ def synthetic_episodes(
         noisy_tv: also insert a "watch TV" step (action ``n_actions - 1``) whose observation is
             fresh standard-normal noise, once or twice per episode.
         seed: RNG seed.
+        routes: alternative structures (``structure`` is then ignored): each episode follows one,
+            drawn uniformly; either suffices for the goal.
+        n_failures: failed episodes after the successful ones: the same kind of episode with one
+            causal step dropped or the causal steps shuffled out of order, and no goal step.
+        jitter: standard deviation of Gaussian noise added to every one-hot observation
+            (near-duplicate continuous steps).
 
     Returns:
-        A ``[n_episodes, L]`` TensorDict with ``"observation"`` (float), ``"action"`` (long) and
-        ``"mask"``.
+        A ``[n_episodes + n_failures, L]`` TensorDict with ``"observation"`` (float), ``"action"``
+        (long) and ``"mask"``; with failures also ``"success"`` (``[E, L]``, per episode).
+
+    Examples:
+        >>> eps = synthetic_episodes([[(1, 0)], [(2, 1)]], (3, 2), 4, n_failures=2, seed=0)
+        >>> eps.batch_size[0], eps["success"][:, 0].tolist()
+        (6, [True, True, True, True, False, False])
     """
     g = torch.Generator().manual_seed(seed)
-    causal = {s for stage in structure for s in stage}
+    structures = routes if routes is not None else [structure]
+    causal = {s for st in structures for stage in st for s in stage}
     reserved = causal | {goal} | ({distractor} if distractor else set())
     pool = [(o, a) for o in range(obs_dim) for a in range(n_actions - (1 if noisy_tv else 0))
             if (o, a) not in reserved]
     perm = torch.randperm(len(pool), generator=g)[:n_noise_kinds]
     noise_kinds = [pool[i] for i in perm]
     episodes = []
-    for _ in range(n_episodes):
+    for ep in range(n_episodes + n_failures):
+        fail = ep >= n_episodes
+        route = structures[int(torch.randint(len(structures), (1,), generator=g))] if routes is not None else structure
         seq: list = []
-        for stage in structure:
+        for stage in route:
             order = torch.randperm(len(stage), generator=g).tolist()
             seq += [stage[i] for i in order]
+        if fail:
+            if len(seq) > 1 and float(torch.rand(1, generator=g)) < 0.5:  # the causal steps out of order
+                seq = [seq[i] for i in torch.randperm(len(seq), generator=g).tolist()]
+                if len(seq) > 1 and seq == [s_ for stage in route for s_ in stage]:
+                    seq = seq[::-1]
+            else:  # one causal step missing
+                seq.pop(int(torch.randint(len(seq), (1,), generator=g)))
         lo, hi = noise_per_episode
         n_noise = int(torch.randint(lo, hi + 1, (1,), generator=g))
         extras = [noise_kinds[int(torch.randint(len(noise_kinds), (1,), generator=g))] for _ in range(n_noise)]
@@ -67,12 +91,14 @@ def synthetic_episodes(
         for x in extras:
             pos = int(torch.randint(len(seq) + 1, (1,), generator=g))
             seq.insert(pos, x)
-        seq.append(goal)
+        if not fail:
+            seq.append(goal)
         episodes.append(seq)
     L = max(len(s) for s in episodes)
-    obs = torch.zeros(n_episodes, L, obs_dim)
-    act = torch.zeros(n_episodes, L, dtype=torch.long)
-    mask = torch.zeros(n_episodes, L, dtype=torch.bool)
+    E = n_episodes + n_failures
+    obs = torch.zeros(E, L, obs_dim)
+    act = torch.zeros(E, L, dtype=torch.long)
+    mask = torch.zeros(E, L, dtype=torch.bool)
     for e, seq in enumerate(episodes):
         for t, s in enumerate(seq):
             if s == "tv":
@@ -82,4 +108,9 @@ def synthetic_episodes(
                 obs[e, t, s[0]] = 1.0
                 act[e, t] = s[1]
             mask[e, t] = True
-    return TensorDict({"observation": obs, "action": act, "mask": mask}, batch_size=[n_episodes, L])
+    if jitter > 0:
+        obs = torch.where(mask[..., None], obs + jitter * torch.randn(obs.shape, generator=g), obs)
+    out = TensorDict({"observation": obs, "action": act, "mask": mask}, batch_size=[E, L])
+    if n_failures:
+        out["success"] = (torch.arange(E) < n_episodes)[:, None].expand(E, L).clone()
+    return out

@@ -25,7 +25,10 @@ class DiscoveryRounds:
     """
 
     def __init__(self, ctx: RunContext) -> None:
-        self.buffer = SuccessBuffer(int(ctx.schedule.buffer_capacity), ctx.max_steps)
+        #: the stage sees the failed episodes only when its score compares against them
+        self.with_failures = "contrast" in ctx.causal.score and ctx.schedule.failure_capacity > 0
+        self.buffer = SuccessBuffer(int(ctx.schedule.buffer_capacity), ctx.max_steps,
+                                    failure_capacity=int(ctx.schedule.failure_capacity) if self.with_failures else 0)
         self.stage = CausalDiscovery(ctx.causal, ctx.n_actions, seed=ctx.seed)
         self.graph: CausalGraph | None = None
 
@@ -40,7 +43,7 @@ class DiscoveryRounds:
             return Round({"round": index, "frames": frames, "episodes": 0, "nodes": 0, "edges": 0, "height": 0,
                           "tree_nodes": 0, "discovery_s": 0.0})
         t0 = time.perf_counter()
-        out = self.stage(self.buffer.episodes())
+        out = self.stage(self.buffer.episodes(with_failures=self.with_failures))
         self.graph = out.get_non_tensor(("causal", "graph"))
         row = {**out.get_non_tensor(("causal", "info")), "round": index, "frames": frames,
                "discovery_s": time.perf_counter() - t0}

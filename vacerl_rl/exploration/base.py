@@ -42,16 +42,20 @@ class ScheduleConfig:
             in the budget, no update).
         rebuild_every: T_s, frames between rounds.
         buffer_capacity: successful episodes kept for discovery (the oldest go first).
+        failure_capacity: failed episodes kept beside them (the most recent), the evidence of the
+            contrast scores (``causal.score``); they reach the stage only for those scores.
     """
 
     head_frames: int = 2000
     rebuild_every: int = 2000
     buffer_capacity: int = 500
+    failure_capacity: int = 100
 
     def __post_init__(self) -> None:
         check("schedule.head_frames", self.head_frames, int(self.head_frames) >= 0, "an integer >= 0")
         check("schedule.rebuild_every", self.rebuild_every, int(self.rebuild_every) >= 1, "an integer >= 1")
         check("schedule.buffer_capacity", self.buffer_capacity, int(self.buffer_capacity) >= 1, "an integer >= 1")
+        check("schedule.failure_capacity", self.failure_capacity, int(self.failure_capacity) >= 0, "an integer >= 0")
 
 
 @dataclass

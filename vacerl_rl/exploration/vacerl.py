@@ -24,7 +24,9 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class VACERLConfig(ExplorationConfig):
-    """The reward (Eq. 5-6; docs/design.md, "The reward").
+    """The reward (Eq. 5-6; docs/design.md, "The reward"). The defaults are the bounded reward: a
+    node pays once per episode at a tenth of its Eq. 5 value, and an episode's intrinsic return stays
+    at most 0.9 ``r_g``; ``exploration=vacerl_paper`` is Eq. 5-6 as written.
 
     Attributes:
         r_goal: ``r_g``, the env's reward at the goal.
@@ -38,9 +40,9 @@ class VACERLConfig(ExplorationConfig):
     name: str = "vacerl"
     r_goal: float = 1.0
     depth_alpha: float = 0.001
-    scale: float = 1.0
-    once_per_episode: bool = False
-    episode_cap: Optional[float] = None
+    scale: float = 0.1
+    once_per_episode: bool = True
+    episode_cap: Optional[float] = 0.9
 
     def __post_init__(self) -> None:
         check("exploration.depth_alpha", self.depth_alpha, self.depth_alpha >= 0, "a number >= 0")

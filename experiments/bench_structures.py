@@ -1,0 +1,173 @@
+"""Causal discovery on synthetic episode sets of known structure, per Phase 1 score.
+
+    python experiments/bench_structures.py                       # every structure and score, 10 seeds
+    python experiments/bench_structures.py --ranking-only        # Phase 1's node sets only (fast)
+    python experiments/bench_structures.py --scores contrast --structures chain5 fork --seeds 0 1 2
+
+Each set has 40 successful episodes and 40 failed ones (a causal step missing, or the causal steps
+out of order, and no goal step), every episode padded with 3-8 of 30 kinds of irrelevant steps
+(``vacerl_rl.causal.synthetic_episodes``). Per structure and score it prints, over the seeds: in how
+many seeds every causal step is a node (M = causal steps + 3, the root included), the share of
+causal steps that are nodes, the share of true edges learned among those whose ends are both nodes,
+spurious edges per graph, in how many seeds a non-causal node (the distractor, where there is one)
+is in the tree, the share of causal steps at their true depth, whether a Noisy-TV step became a node,
+and seconds per round. ``--out`` writes the Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import subprocess
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
+from vacerl_rl.causal.discovery import SCORES
+
+log = logging.getLogger("bench_structures")
+
+N_ACTIONS = 4
+OBS_DIM = 24
+G = (23, 3)
+
+
+@dataclass
+class Structure:
+    """``routes``: alternative orderings of stages; every step of a stage causes every step of the next."""
+
+    routes: list
+    distractor: tuple | None = None
+    noisy_tv: bool = False
+    jitter: float = 0.0
+
+    @property
+    def causal(self) -> list:
+        return sorted({s for r in self.routes for st in r for s in st})
+
+    def true_edges(self) -> set:
+        edges = set()
+        for r in self.routes:
+            stages = [*r, [G]]
+            for a, b in zip(stages, stages[1:]):
+                edges |= {(c, e) for c in a for e in b}
+        return edges
+
+    def true_depth(self) -> dict:
+        depth = {}
+        for r in self.routes:
+            for k, st in enumerate(r):
+                for s in st:
+                    depth[s] = min(depth.get(s, 99), len(r) - k)
+        return depth
+
+
+S = [(i, i % 3) for i in range(1, 12)]  # causal steps: distinct cells, actions 0-2
+STRUCTURES = {
+    "chain5": Structure([[[S[0]], [S[1]], [S[2]], [S[3]], [S[4]]]]),
+    "fork": Structure([[[S[0], S[1]], [S[2]]]]),
+    "diamond": Structure([[[S[0]], [S[1], S[2]], [S[3]]]]),
+    "two routes": Structure([[[S[0]], [S[1]]], [[S[2]], [S[3]]]]),
+    "distractor": Structure([[[S[0]], [S[1]], [S[2]]]], distractor=(20, 1)),
+    "noisy-TV": Structure([[[S[0]], [S[1]], [S[2]]]], noisy_tv=True),
+    "jitter": Structure([[[S[0]], [S[1]], [S[2]]]], jitter=0.05),
+}
+
+
+def one_round(st: Structure, score: str, seed: int, ranking_only: bool, attention_order: bool = True,
+              contrast_weight: float = 0.5) -> dict:
+    routes = st.routes if len(st.routes) > 1 else None
+    eps = synthetic_episodes(st.routes[0], G, 40, obs_dim=OBS_DIM, n_actions=N_ACTIONS, distractor=st.distractor,
+                             distractor_prob=0.9 if st.distractor else 0.0, noisy_tv=st.noisy_tv, seed=seed,
+                             routes=routes, n_failures=40, jitter=st.jitter)
+    causal = st.causal
+    M = len(causal) + 3
+    schedule = dict(T=1, F_s=1, Q_s=1) if ranking_only else dict(T=5, F_s=300, Q_s=300)
+    mode = "obs_cos" if st.jitter else "exact"
+    cfg = CausalDiscoveryConfig(M=M, mode=mode, phi_sim=0.9, phi_causal=0.7, score=score,
+                                attention_order=attention_order, contrast_weight=contrast_weight, **schedule)
+    cd = CausalDiscovery(cfg, n_actions=N_ACTIONS, seed=seed)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        graph = cd(eps).get_non_tensor(("causal", "graph"))
+    seconds = time.perf_counter() - t0
+
+    def vec(s):
+        o = torch.zeros(OBS_DIM)
+        o[s[0]] = 1.0
+        return torch.cat([o, torch.eye(N_ACTIONS)[s[1]]])
+
+    node = {s: int(graph.match(vec(s)[None])[0]) for s in [*causal, *([st.distractor] if st.distractor else [])]}
+    node[G] = 0
+    found = [s for s in causal if node[s] > 0]
+    adj, depth = graph.adjacency, graph.depth
+    true = st.true_edges()
+    judged = [(c, e) for c, e in true if node.get(c, -1) >= 0 and node.get(e, -1) >= 0]
+    learned = sum(bool(adj[node[e], node[c]]) for c, e in judged)
+    true_pairs = {(node[e], node[c]) for c, e in judged}
+    spurious = sum(1 for i, j in adj.nonzero().tolist() if (i, j) not in true_pairs)
+    causal_nodes = {node[s] for s in found}
+    other_in_tree = any(int(depth[k]) >= 1 and k not in causal_nodes for k in range(1, graph.num_nodes))
+    distractor_in_tree = st.distractor is not None and node[st.distractor] > 0 and int(depth[node[st.distractor]]) >= 1
+    td = st.true_depth()
+    at_depth = sum(1 for s in found if int(depth[node[s]]) == td[s]) / len(causal)
+    tv_node = bool(((graph.obs - graph.obs.round()).abs() > 1e-3).any(-1)[1:].any()) if st.noisy_tv else False
+    return {"all_in": len(found) == len(causal), "share_in": len(found) / len(causal),
+            "edges": learned / len(judged) if judged else float("nan"), "spurious": spurious,
+            "in_tree": distractor_in_tree if st.distractor else other_in_tree, "at_depth": at_depth,
+            "tv_node": tv_node, "seconds": seconds}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--structures", nargs="+", default=list(STRUCTURES), choices=list(STRUCTURES))
+    p.add_argument("--scores", nargs="+", default=list(SCORES), choices=list(SCORES))
+    p.add_argument("--seeds", nargs="+", type=int, default=list(range(10)))
+    p.add_argument("--ranking-only", action="store_true", help="Phase 1's node sets only (T 1, F_s = Q_s = 1)")
+    p.add_argument("--contrast-weight", type=float, default=0.5, help="causal.contrast_weight of support_contrast")
+    p.add_argument("--no-attention-order", action="store_true", help="Phase 3 without the attention-order rule")
+    p.add_argument("--out", type=Path, default=None, help="write the Markdown table here")
+    args = p.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    logging.getLogger("vacerl_rl").setLevel(logging.WARNING)
+    torch.set_num_threads(1)
+    head = ("| structure | score | all causal in top-M (seeds) | causal in top-M | true edges | spurious edges "
+            "| non-causal node in tree (seeds) | at true depth | Noisy-TV node | s/round |")
+    rows = [head, "|" + "---|" * 10]
+    for name in args.structures:
+        for score in args.scores:
+            res = [one_round(STRUCTURES[name], score, s, args.ranking_only, not args.no_attention_order,
+                             args.contrast_weight) for s in args.seeds]
+            n = len(res)
+
+            def mean(k):
+                vals = [r[k] for r in res if r[k] == r[k]]
+                return statistics.mean(vals) if vals else float("nan")
+
+            row = (f"| {name} | {score} | {sum(r['all_in'] for r in res)}/{n} | {mean('share_in'):.2f} | "
+                   + ("– | – | – | – |" if args.ranking_only else
+                      f"{mean('edges'):.2f} | {mean('spurious'):.1f} | {sum(r['in_tree'] for r in res)}/{n} | "
+                      f"{mean('at_depth'):.2f} |")
+                   + f" {'yes' if any(r['tv_node'] for r in res) else 'no'} | {mean('seconds'):.1f} |")
+            rows.append(row)
+            log.info(row)
+    if args.out:
+        commit = subprocess.run(["git", "rev-parse", "--short=7", "HEAD"], capture_output=True, text=True).stdout.strip()
+        cmd = "python experiments/bench_structures.py" + (" --ranking-only" if args.ranking_only else "") + (
+            " --no-attention-order" if args.no_attention_order else "") + (
+            f" --scores {' '.join(args.scores)}" if args.scores != list(SCORES) else "") + (
+            f" --seeds {' '.join(map(str, args.seeds))}" if args.seeds != list(range(10)) else "") + (
+            f" --contrast-weight {args.contrast_weight:g}" if args.contrast_weight != 0.5 else "")
+        text = [f"# Known structures: causal discovery per Phase 1 score ({len(args.seeds)} seeds)", "",
+                f"Command: `{cmd}`", f"Commit: {commit}", "", *rows, ""]
+        args.out.write_text("\n".join(text))
+
+
+if __name__ == "__main__":
+    main()
