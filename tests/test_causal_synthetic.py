@@ -1,7 +1,8 @@
 """Causal discovery on synthetic episodes of known structure.
 
-The chain and fork recovery at the paper's schedule is not reached: Phase 1's attention does not
-single out the causal steps among 30 irrelevant kinds (docs/design.md, "Phase 1"). Those tests are
+The chain and fork recovery at the paper's schedule is not reached with the paper's score: Phase 1's
+attention does not single out the causal steps among 30 irrelevant kinds (docs/design.md, "Phase 1";
+the default score does, experiments/bench_structures.py). Those tests are
 strict xfails, so they start failing, as a signal to flip them, the day the stage recovers them.
 """
 
@@ -28,33 +29,39 @@ def test_noisy_tv_step_never_becomes_a_node(seed):
     cd(eps)
     assert 3 not in cd.graph.actions.tolist()[1:]  # no "watch TV" node
     assert cd.graph.num_nodes == 8
-    # without the support rule the TV frames, unique noise, would crowd the top-M
-    cd0 = CausalDiscovery(CausalDiscoveryConfig(M=8, T=1, F_s=50, Q_s=50, tf_epochs=5, min_support=1),
-                          n_actions=4, seed=seed)
+    # ranked by the paper's attention and without the support rule, the TV frames (unique noise)
+    # would crowd the top-M
+    cd0 = CausalDiscovery(CausalDiscoveryConfig(M=8, T=1, F_s=50, Q_s=50, tf_epochs=5, min_support=1,
+                                                score="attention"), n_actions=4, seed=seed)
     cd0(eps)
     assert 3 in cd0.graph.actions.tolist()[1:]
 
 
-def test_frequent_distractor_enters_the_tree_at_a_bounded_rate():
-    """A distractor in 90% of the episodes at random positions: over 10 seeds it entered the tree
-    3 times (T 2, F_s = Q_s = 300, 50 episodes, M 8). The bound keeps that rate from growing."""
+@pytest.mark.parametrize("score,failures,bound", [("attention", 0, 0.4), ("support_contrast", 50, 0.8)])
+def test_frequent_distractor_enters_the_tree_at_a_bounded_rate(score, failures, bound):
+    """A distractor in 90% of the episodes, failures included, at random positions (T 2, F_s = Q_s =
+    300, 50 successes, M 8), over 10 seeds: it entered the tree 3 times ranked by attention, which
+    misses causal steps instead, and 8 times ranked by support_contrast, which makes every causal
+    step a node and the distractor the next one (docs/design.md, "Phase 1"). The bounds keep the
+    rates from growing."""
     in_tree = 0
     for seed in range(10):
-        eps = synthetic_episodes([[A], [B], [C]], G, 50, distractor=X, distractor_prob=0.9, seed=seed)
-        cd = CausalDiscovery(CausalDiscoveryConfig(M=8, T=2, F_s=300, Q_s=300), n_actions=4, seed=seed)
+        eps = synthetic_episodes([[A], [B], [C]], G, 50, distractor=X, distractor_prob=0.9, seed=seed,
+                                 n_failures=failures)
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=8, T=2, F_s=300, Q_s=300, score=score), n_actions=4, seed=seed)
         cd(eps)
         lab = _labels(cd.graph)
         in_tree += X in lab and int(cd.graph.depth[lab.index(X)]) >= 0
-    assert in_tree / 10 <= 0.4
+    assert in_tree / 10 <= bound
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="Phase 1 does not yet put every causal step in the top-M")
+@pytest.mark.xfail(strict=True, reason="the paper's attention score does not put every causal step in the top-M")
 @pytest.mark.parametrize("structure", [[[A], [B], [C]], [[A, B], [C]]], ids=["chain", "fork"])
 def test_paper_schedule_recovers_the_structure(structure):
     for seed in range(3):
         eps = synthetic_episodes(structure, G, 50, seed=seed)
-        cd = CausalDiscovery(CausalDiscoveryConfig(M=8), n_actions=4, seed=seed)
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=8, score="attention"), n_actions=4, seed=seed)
         cd(eps)
         g = cd.graph
         lab = _labels(g)
@@ -79,8 +86,8 @@ def test_phase2_recovers_every_true_edge_when_every_step_is_a_node(structure):
     for seed in range(3):
         eps = synthetic_episodes(structure, G, 50, seed=seed)
         with pytest.warns(UserWarning, match="Only 33 distinct crucial steps"):
-            cd = CausalDiscovery(CausalDiscoveryConfig(M=40, T=10, F_s=600, Q_s=600, attention_source="decoder"),
-                                 n_actions=4, seed=seed)
+            cd = CausalDiscovery(CausalDiscoveryConfig(M=40, T=10, F_s=600, Q_s=600, attention_source="decoder",
+                                                       score="attention"), n_actions=4, seed=seed)
             cd(eps)
         g = cd.graph
         lab = _labels(g)
@@ -141,3 +148,39 @@ def _json_roundtrip(graph):
     from vacerl_rl.causal import CausalGraph
 
     return CausalGraph.from_json(graph.to_json())
+
+
+def _steps_of(graph, steps):
+    from vacerl_rl.causal import step_vectors
+
+    obs = torch.eye(16)[torch.tensor([s[0] for s in steps])]
+    return graph.match(step_vectors(obs, torch.tensor([s[1] for s in steps]), 4))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_support_contrast_ranks_the_causal_steps_above_a_frequent_distractor(seed):
+    """A, B, C in every success; a distractor X in 90% of all episodes, failures included. With no
+    slack (M = causal steps + root), support_contrast's nodes are exactly the causal steps."""
+    A, B, C, X, G = (1, 0), (5, 1), (9, 2), (3, 1), (15, 3)
+    eps = synthetic_episodes([[A], [B], [C]], G, 30, distractor=X, distractor_prob=0.9, n_failures=30, seed=seed)
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=4, T=1, F_s=5, Q_s=5, tf_epochs=2, score="support_contrast"),
+                         n_actions=4, seed=seed)
+    out = cd(eps)
+    assert out.get_non_tensor(("causal", "info"))["score"] == "support_contrast"
+    assert (_steps_of(cd.graph, [A, B, C]) > 0).all() and int(_steps_of(cd.graph, [X])[0]) == -1
+    # the failed episodes are not discovery input: their steps map to nodes, none to the root
+    failed = out[30:]
+    assert not (failed["causal", "node"] == 0).any() and (failed["causal", "node"] > 0).any()
+
+
+def test_a_contrast_score_without_failures_falls_back_to_support(caplog):
+    A, B, G = (1, 0), (5, 1), (15, 3)
+    eps = synthetic_episodes([[A], [B]], G, 10, seed=0)
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=3, T=1, F_s=5, Q_s=5, tf_epochs=2, score="contrast"), n_actions=4)
+    with caplog.at_level("INFO", logger="vacerl_rl.causal.discovery"):
+        info = cd(eps).get_non_tensor(("causal", "info"))
+    assert info["score"] == "support" and any("ranking by support" in m for m in caplog.messages)
+    with pytest.raises(ValueError, match="success=False"):
+        eps2 = eps.clone()
+        eps2["success"] = torch.zeros(eps.shape, dtype=torch.bool)
+        cd(eps2)

@@ -108,7 +108,7 @@ class CausalDiscoveryConfig:
     encode_above: int = 1024
     encode_dim: int = 128
     action_names: List[str] = field(default_factory=list)
-    score: str = "attention"
+    score: str = "support_contrast"
     attention_weight: float = 0.5
     contrast_weight: float = 0.5
 
