@@ -9,9 +9,9 @@ from tensordict import TensorDictBase
 
 from vacerl_rl.causal import CausalDiscovery, CausalGraph
 from vacerl_rl.data import SuccessBuffer
-from vacerl_rl.exploration.base import Round, RunContext
+from vacerl_rl.exploration.base import ExplorationMethod, Round, RunContext
 
-__all__ = ["DiscoveryRounds"]
+__all__ = ["DiscoveryRounds", "DiscoveryMethod"]
 
 log = logging.getLogger(__name__)
 
@@ -57,3 +57,28 @@ class DiscoveryRounds:
         self.buffer.load_checkpoint_state(state["buffer"])
         self.stage.round = state["stage_round"]
         self.graph = CausalGraph.from_dict(state["graph"]) if state["graph"] is not None else None
+
+
+class DiscoveryMethod(ExplorationMethod):
+    """Base of the methods whose rounds run the discovery stage (VACERL, ATTENTION): the buffer is
+    fed from every batch, the latest graph is :attr:`graph`, and both travel in the state."""
+
+    uses_rounds = True
+
+    def __init__(self, cfg, ctx: RunContext) -> None:
+        super().__init__(cfg, ctx)
+        self.rounds = DiscoveryRounds(ctx)
+
+    @property
+    def graph(self) -> CausalGraph | None:
+        return self.rounds.graph
+
+    def observe(self, batch: TensorDictBase) -> None:
+        self.rounds.observe(batch)
+
+    def state_dict(self) -> dict:
+        return {**super().state_dict(), "rounds": self.rounds.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.rounds.load_state_dict(state["rounds"])

@@ -4,13 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tensordict import TensorDictBase
 from torchrl.envs.transforms import Compose
 
 from vacerl_rl._checks import check
-from vacerl_rl.causal import CausalGraph
-from vacerl_rl.exploration._discovery import DiscoveryRounds
-from vacerl_rl.exploration.base import ExplorationConfig, ExplorationMethod, Round, RunContext
+from vacerl_rl.exploration._discovery import DiscoveryMethod
+from vacerl_rl.exploration.base import ExplorationConfig, Round, RunContext
 from vacerl_rl.exploration.registry import register
 from vacerl_rl.transforms import AddIntrinsicReward, AttentionRewardTransform
 
@@ -31,37 +29,21 @@ class AttentionConfig(ExplorationConfig):
 
 
 @register
-class AttentionExploration(ExplorationMethod):
+class AttentionExploration(DiscoveryMethod):
     """Rounds as VACERL's (the ``causal`` stage on the success buffer); the bonus reads the round's
     attention dictionary, not its graph's edges."""
 
     name = "attention"
     config_class = AttentionConfig
-    uses_rounds = True
 
     def __init__(self, cfg: AttentionConfig, ctx: RunContext) -> None:
         super().__init__(cfg, ctx)
-        self.rounds = DiscoveryRounds(ctx)
         self.bonus = AttentionRewardTransform(alpha=cfg.alpha, mode=ctx.causal.mode, phi_sim=ctx.causal.phi_sim,
                                               n_actions=ctx.n_actions)
         self.transform = Compose(self.bonus, AddIntrinsicReward())
-
-    @property
-    def graph(self) -> CausalGraph | None:
-        return self.rounds.graph
-
-    def observe(self, batch: TensorDictBase) -> None:
-        self.rounds.observe(batch)
 
     def round(self, index: int, frames: int) -> Round:
         result = self.rounds.run(index, frames)
         if result.graph is not None:
             self.bonus.update_graph(result.graph)
         return result
-
-    def state_dict(self) -> dict:
-        return {**super().state_dict(), "rounds": self.rounds.state_dict()}
-
-    def load_state_dict(self, state: dict) -> None:
-        super().load_state_dict(state)
-        self.rounds.load_state_dict(state["rounds"])

@@ -7,13 +7,11 @@ from dataclasses import dataclass
 from typing import Optional
 
 import torch
-from tensordict import TensorDictBase
 from torchrl.envs.transforms import Compose
 
 from vacerl_rl._checks import check
-from vacerl_rl.causal import CausalGraph
-from vacerl_rl.exploration._discovery import DiscoveryRounds
-from vacerl_rl.exploration.base import ExplorationConfig, ExplorationMethod, Round, RunContext
+from vacerl_rl.exploration._discovery import DiscoveryMethod
+from vacerl_rl.exploration.base import ExplorationConfig, Round, RunContext
 from vacerl_rl.exploration.registry import register
 from vacerl_rl.transforms import AddIntrinsicReward, CausalRewardTransform
 
@@ -54,27 +52,18 @@ class VACERLConfig(ExplorationConfig):
 
 
 @register
-class VACERLExploration(ExplorationMethod):
+class VACERLExploration(DiscoveryMethod):
     """The ``causal`` stage on the success buffer every round; the
     :class:`~vacerl_rl.transforms.CausalRewardTransform` gets each new graph."""
 
     name = "vacerl"
     config_class = VACERLConfig
-    uses_rounds = True
 
     def __init__(self, cfg: VACERLConfig, ctx: RunContext) -> None:
         super().__init__(cfg, ctx)
-        self.rounds = DiscoveryRounds(ctx)
         self.bonus = CausalRewardTransform(r_goal=cfg.r_goal, alpha=cfg.depth_alpha, scale=cfg.scale,
                                            once_per_episode=cfg.once_per_episode, episode_cap=cfg.episode_cap)
         self.transform = Compose(self.bonus, AddIntrinsicReward())
-
-    @property
-    def graph(self) -> CausalGraph | None:
-        return self.rounds.graph
-
-    def observe(self, batch: TensorDictBase) -> None:
-        self.rounds.observe(batch)
 
     def round(self, index: int, frames: int) -> Round:
         result = self.rounds.run(index, frames)
@@ -89,10 +78,3 @@ class VACERLExploration(ExplorationMethod):
                         "causal.phi_causal = %g), so the causal tree is empty and VACERL pays no bonus until a "
                         "later round finds one", index, strongest, float(self.ctx.causal.phi_causal))
         return result
-
-    def state_dict(self) -> dict:
-        return {**super().state_dict(), "rounds": self.rounds.state_dict()}
-
-    def load_state_dict(self, state: dict) -> None:
-        super().load_state_dict(state)
-        self.rounds.load_state_dict(state["rounds"])
