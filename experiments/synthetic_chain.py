@@ -14,7 +14,7 @@ import logging
 
 import torch
 
-from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
+from vacerl_rl.causal import SCORES, CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
 
 log = logging.getLogger("synthetic_chain")
 A, B, C, G = (1, 0), (5, 1), (9, 2), (15, 3)
@@ -28,13 +28,16 @@ def main() -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--M", type=int, default=8, help="nodes; above the 34 distinct steps, all of them")
     p.add_argument("--structure", choices=["chain", "fork"], default="chain")
+    p.add_argument("--score", choices=list(SCORES), default="attention",
+                   help="Phase 1's ranking score (the paper's attention by default: what this script studies)")
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
     for seed in args.seeds:
         structure = [[A], [B], [C]] if args.structure == "chain" else [[A, B], [C]]
         eps = synthetic_episodes(structure, G, 50, seed=seed)
-        cfg = CausalDiscoveryConfig(M=args.M, T=args.T, F_s=600, Q_s=600, attention_source=args.source)
+        cfg = CausalDiscoveryConfig(M=args.M, T=args.T, F_s=600, Q_s=600, attention_source=args.source,
+                                    score=args.score)
         cd = CausalDiscovery(cfg, n_actions=4, seed=seed)
         cd(eps)
         g = cd.graph

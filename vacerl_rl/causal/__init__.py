@@ -1,7 +1,7 @@
 """Causal discovery: crucial steps (Phase 1), SCM structure (Phase 2), causal tree (Phase 3)."""
 
 from vacerl_rl.causal.attention import StepTransformer
-from vacerl_rl.causal.discovery import CausalDiscovery, CausalDiscoveryConfig
+from vacerl_rl.causal.discovery import SCORES, CausalDiscovery, CausalDiscoveryConfig
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, SlotMLP, build_samples, edges_from_eta
 from vacerl_rl.causal.steps import NodeIndex, greedy_group, match, obs_projection, step_vectors
@@ -13,6 +13,7 @@ __all__ = [
     "CausalDiscoveryConfig",
     "CausalGraph",
     "NodeIndex",
+    "SCORES",
     "SCMLearner",
     "SlotMLP",
     "StepTransformer",
