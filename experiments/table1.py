@@ -22,10 +22,16 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from vacerl_rl.aggregate import method_label
+
 log = logging.getLogger("table1")
 
 REPO = Path(__file__).resolve().parent.parent
-METHODS = ["none", "count", "rnd", "attention", "cai", "vacerl"]
+#: the table's columns, as the paper's: its VACERL column is Eq. 5-6 as written (``vacerl_paper``);
+#: every other label (the default bounded ``vacerl``, variants) gets a column of its own
+METHODS = ["none", "count", "rnd", "attention", "cai", "vacerl_paper"]
+#: the values ``--methods`` takes (``exploration=`` names)
+RUN_METHODS = ["none", "count", "rnd", "attention", "cai", "vacerl", "vacerl_paper"]
 ALGOS = {"ppo": "PPO SB3 defaults (n_steps 2048)", "ppo_small": "PPO small-budget (n_steps 256)"}
 PAPER = {  # Table 1 of the paper, ×100, mean ± std over 3 runs: PPO, Count, RND, ATTENTION, CAI, VACERL
     "FL-4x4": ["66 ± 47", "33 ± 57", "48 ± 50", "32 ± 56", "0 ± 0", "97 ± 4"],
@@ -41,24 +47,6 @@ def head_commit() -> str:
     """The short hash of the checkout's HEAD (``unknown`` outside a git checkout)."""
     r = subprocess.run(["git", "rev-parse", "--short=7", "HEAD"], cwd=REPO, capture_output=True, text=True)
     return r.stdout.strip() or "unknown"
-
-
-def method_label(cfg) -> str:
-    """The column of a run: its exploration name, with VACERL's reward variant when it has one."""
-    method = str(cfg.exploration.name)
-    if method != "vacerl":
-        return method
-    # the reward keys, in the exploration group (or the causal group of runs made before the split)
-    scale = cfg.exploration.get("scale", cfg.get("causal", {}).get("bonus_scale", 1.0))
-    once = cfg.exploration.get("once_per_episode", cfg.get("causal", {}).get("once_per_episode", False))
-    if float(scale) != 1.0:
-        method = f"vacerl×{float(scale):g}"
-    if once:
-        method += " 1/ep"  # a node pays once per episode
-    cap = cfg.exploration.get("episode_cap", None)
-    if cap is not None:
-        method += f" cap{float(cap):g}"  # an episode's intrinsic return stays at most cap * r_g
-    return method
 
 
 def run(args) -> None:
@@ -122,7 +110,7 @@ def main() -> None:
     r.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     # choices: a Hydra override written after these flags is read as one of their values, and fails here
     # with the valid names instead of as a malformed override inside the sweep
-    r.add_argument("--methods", nargs="+", default=METHODS, choices=METHODS)
+    r.add_argument("--methods", nargs="+", default=RUN_METHODS[:6], choices=RUN_METHODS)
     r.add_argument("--algos", nargs="+", default=list(ALGOS), choices=list(ALGOS))
     r.add_argument("--jobs", type=int, default=2)
     r.add_argument("--tag", default="", help="sweep into multirun/table1_<row>_<tag> (a variant of a row)")

@@ -76,6 +76,13 @@ def test_cli_multirun_joblib(tmp_path):
     summaries = sorted(Path(tmp_path / "mr").glob("*/summary.json"))
     assert len(summaries) == 2
     assert {json.loads(p.read_text())["seed"] for p in summaries} == {0, 1}
+    # the sweep ends in the aggregation
+    r = subprocess.run([sys.executable, "-m", "vacerl_rl.aggregate", str(tmp_path / "mr"), "--out",
+                        str(tmp_path / "table"), "--expected-seeds", "0", "1"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    md = (tmp_path / "table.md").read_text()
+    assert "| FL-4x4, n_steps 128 | **" in md and "(2)" in md and "missing" not in md  # both seeds, in bold
 
 
 def test_cli_unknown_key_names_it(tmp_path):

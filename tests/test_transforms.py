@@ -396,3 +396,17 @@ def test_episode_cap_bounds_every_episode_below_the_goal(num_envs):
     assert small.factor == 0.1
     with pytest.raises(ValueError, match="once_per_episode=True"):
         CausalRewardTransform(g, episode_cap=0.9)
+
+
+def test_without_the_count_term_every_paying_visit_pays_r_causal():
+    g = chain_graph()
+    t = CausalRewardTransform(g, alpha=0.3, count_term=False)
+    cells = [(10, 1), (10, 1), (6, 1), (10, 1)]
+    obs, act = torch.stack([OBS[c] for c, _ in cells]), torch.tensor([a for _, a in cells])
+    assert visit(t, obs, act).tolist() == pytest.approx([1.0, 1.0, 1 - 0.1, 1.0])
+    assert t.counts.tolist() == [0, 0, 1, 3, 0]  # still counted
+    env = make_env("FL-4x4", seed=0).append_transform(CausalRewardTransform(g, alpha=0.3, count_term=False))
+    torch.manual_seed(0)
+    td = env.rollout(300, break_when_any_done=False)
+    fresh = CausalRewardTransform(g, alpha=0.3, count_term=False)
+    assert torch.equal(fresh(td.clone())["next", "intrinsic_reward"], td["next", "intrinsic_reward"])

@@ -33,6 +33,8 @@ class VACERLConfig(ExplorationConfig):
         once_per_episode: a node pays only on its first visit in an episode.
         episode_cap: with ``once_per_episode``, the most an episode's intrinsic return totals, as a
             fraction of ``r_g`` (``null``: no cap).
+        count_term: divide by ``sqrt(n)`` as Eq. 6 does (``false``: ``r_causal`` alone, the
+            paper's ablation).
     """
 
     name: str = "vacerl"
@@ -41,6 +43,7 @@ class VACERLConfig(ExplorationConfig):
     scale: float = 0.1
     once_per_episode: bool = True
     episode_cap: Optional[float] = 0.9
+    count_term: bool = True
 
     def __post_init__(self) -> None:
         check("exploration.depth_alpha", self.depth_alpha, self.depth_alpha >= 0, "a number >= 0")
@@ -62,7 +65,8 @@ class VACERLExploration(DiscoveryMethod):
     def __init__(self, cfg: VACERLConfig, ctx: RunContext) -> None:
         super().__init__(cfg, ctx)
         self.bonus = CausalRewardTransform(r_goal=cfg.r_goal, alpha=cfg.depth_alpha, scale=cfg.scale,
-                                           once_per_episode=cfg.once_per_episode, episode_cap=cfg.episode_cap)
+                                           once_per_episode=cfg.once_per_episode, episode_cap=cfg.episode_cap,
+                                           count_term=cfg.count_term)
         self.transform = Compose(self.bonus, AddIntrinsicReward())
 
     def round(self, index: int, frames: int) -> Round:

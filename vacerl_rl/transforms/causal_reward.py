@@ -45,6 +45,8 @@ class CausalRewardTransform(IntrinsicRewardTransform):
             as a fraction of ``r_g``: when ``scale * sum_k r_causal(k)`` over the tree exceeds
             ``episode_cap * r_g``, the factor becomes ``episode_cap * r_g / sum_k r_causal(k)``
             (``None``: no cap).
+        count_term: divide by ``sqrt(n)`` (Eq. 6); ``False`` pays ``r_causal`` at every paying visit
+            (the paper's ablation "without the count term").
         obs_key, action_key, out_key: see :class:`IntrinsicRewardTransform`.
 
     Examples:
@@ -74,7 +76,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
     def __init__(self, graph: CausalGraph | None = None, *, r_goal: float = 1.0, alpha: float = 0.001,
                  scale: float = 1.0, obs_key: str = "observation", action_key: str = "action",
                  out_key: str = "intrinsic_reward", once_per_episode: bool = False,
-                 episode_cap: float | None = None) -> None:
+                 episode_cap: float | None = None, count_term: bool = True) -> None:
         super().__init__(obs_key, action_key, out_key)
         self.r_goal, self.alpha, self.scale = float(r_goal), float(alpha), float(scale)
         self.once_per_episode = bool(once_per_episode)
@@ -82,6 +84,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
             raise ValueError(f"episode_cap={episode_cap} bounds an episode's intrinsic return only when a node pays "
                              "once per episode: set once_per_episode=True, or episode_cap=None")
         self.episode_cap = None if episode_cap is None else float(episode_cap)
+        self.count_term = bool(count_term)
         self._factor = self.scale
         self.graph: CausalGraph | None = None
         self._k = 0  # nodes of the graph, as a plain int (a tensorclass attribute costs µs per step)
@@ -170,6 +173,8 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         """``scale * r_causal / sqrt(n)`` in float32 numpy: one formula for every path, so the
         one-env ``env.step`` path and the batch path agree to the bit (torch's vectorised sqrt can
         differ from numpy's by an ulp)."""
+        if not self.count_term:
+            return np.float32(self._factor) * node_reward
         return np.float32(self._factor) * node_reward / np.sqrt(visits.astype(np.float32))
 
     def _pay(self, node: torch.Tensor, first: torch.Tensor | None = None, update: bool = True) -> torch.Tensor:
@@ -251,13 +256,14 @@ class CausalRewardTransform(IntrinsicRewardTransform):
     def get_extra_state(self) -> Any:
         return {"graph": self.graph.to_dict() if self.graph is not None else None,
                 "counts": self.counts.clone(), "r_goal": self.r_goal, "alpha": self.alpha, "scale": self.scale,
-                "episode_cap": self.episode_cap,
+                "episode_cap": self.episode_cap, "count_term": self.count_term,
                 "once_per_episode": self.once_per_episode, "paid": self.paid.clone()}
 
     def set_extra_state(self, state: Any) -> None:
         self.r_goal, self.alpha = float(state["r_goal"]), float(state["alpha"])
         self.scale = float(state.get("scale", 1.0))
         self.episode_cap = state.get("episode_cap")
+        self.count_term = bool(state.get("count_term", True))
         self._factor = self.scale
         self.once_per_episode = bool(state.get("once_per_episode", False))
         self.graph, self._k = None, 0
