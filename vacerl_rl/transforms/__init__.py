@@ -8,6 +8,7 @@ from vacerl_rl.transforms._base import AddIntrinsicReward, IntrinsicRewardTransf
 from vacerl_rl.transforms.attention_reward import AttentionRewardTransform
 from vacerl_rl.transforms.cai import CAIRewardTransform, goal_reached_later
 from vacerl_rl.transforms.causal_reward import CausalRewardTransform
+from vacerl_rl.transforms.causal_subgoal import CausalSubgoalSampler
 from vacerl_rl.transforms.count import SimHashCountTransform
 
 __all__ = [
@@ -15,6 +16,7 @@ __all__ = [
     "AttentionRewardTransform",
     "CAIRewardTransform",
     "CausalRewardTransform",
+    "CausalSubgoalSampler",
     "IntrinsicRewardTransform",
     "SimHashCountTransform",
     "count_visits",
