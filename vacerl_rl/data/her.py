@@ -1,8 +1,8 @@
 """Hindsight relabelling through torchrl's ``HERReplayBuffer``, with the keys that give SB3's offsets.
 
 With its default keys, torchrl 0.15's ``HERReplayBuffer`` reads the "future" goal from the achieved
-goal *before* the step: the relabelled goal is the transition's own starting point in about half
-the samples (offset 0) and the episode's final achieved goal is never drawn. Reading it from
+goal *before* the step: the relabelled goal is the transition's own starting point (offset 0) with
+probability 1/(steps left in the episode), and the episode's final achieved goal is never drawn. Reading it from
 ``("next", "achieved_goal")`` gives offsets 1..T as stable-baselines3 and baselines do
 (``tests/test_her.py`` pins both). The buffer relabels the reward, not ``terminated``:
 :class:`SuccessTerminates`, applied to a sample, sets it where a level's semantics need it (HAC: a
