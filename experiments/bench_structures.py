@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import logging
 import statistics
-import subprocess
 import time
 import warnings
 from dataclasses import dataclass
@@ -29,6 +28,8 @@ import torch
 
 from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
 from vacerl_rl.causal.discovery import SCORES
+
+from table1 import head_commit  # experiments/ is on sys.path when this runs as a script  # isort: skip
 
 log = logging.getLogger("bench_structures")
 
@@ -158,7 +159,7 @@ def main() -> None:
             rows.append(row)
             log.info(row)
     if args.out:
-        commit = subprocess.run(["git", "rev-parse", "--short=7", "HEAD"], capture_output=True, text=True).stdout.strip()
+        commit = head_commit()
         cmd = "python experiments/bench_structures.py" + (" --ranking-only" if args.ranking_only else "") + (
             " --no-attention-order" if args.no_attention_order else "") + (
             f" --scores {' '.join(args.scores)}" if args.scores != list(SCORES) else "") + (

@@ -16,11 +16,12 @@ def test_experiments_readme_is_generated_from_the_results():
 
 
 def test_no_development_history_in_the_repository():
-    pattern = re.compile(r"\b[Ss]essions? \d|\bas before\b|DESIGN section")
+    # the phrases, assembled so this file does not hold them itself
+    pattern = re.compile("|".join([r"\b[Ss]ession" + r"s? \d", r"\bas " + r"before\b", "DESIGN " + "section"]))
     files = [*REPO.glob("README.md"), *REPO.glob("docs/*.md"), *REPO.glob("experiments/**/*.md"),
              *REPO.glob("experiments/**/*.txt"), *REPO.glob("experiments/*.py"), *REPO.glob("vacerl_rl/**/*.py"),
              *REPO.glob("conf/**/*.yaml"), *REPO.glob("tests/*.py")]
-    hits = [f"{p.relative_to(REPO)}:{i}" for p in files if p.name != "test_docs.py"
+    hits = [f"{p.relative_to(REPO)}:{i}" for p in files
             for i, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
     assert not hits, hits
 

@@ -275,14 +275,14 @@ class CausalDiscovery(TensorDictModuleBase):
         steps, mask = all_steps[succ], all_mask[succ]
         lengths = mask.sum(-1)
         steps, mask = steps[:, : int(lengths.max())], mask[:, : int(lengths.max())]  # the successes' own width
-        self._failures = (all_steps[~succ], all_mask[~succ])
+        failures = (all_steps[~succ], all_mask[~succ])
         info = {"round": self.round, "episodes": int(steps.shape[0]), "failures": int((~succ).sum())}
         # Adam's second moments and the MLP's weights drift into denormal floats over thousands of
         # small steps, which slows every later step on x86 (bench_discovery case a: 47.7 s -> 28.5 s);
         # flushing them is exact enough (they are below 1e-38) and keeps every step at full speed.
         flushed = torch.set_flush_denormal(True)
         try:
-            self._discover(episodes, steps, mask, lengths, info)
+            self._discover(episodes, steps, mask, lengths, failures, info)
         finally:
             if flushed:
                 torch.set_flush_denormal(False)
@@ -293,9 +293,9 @@ class CausalDiscovery(TensorDictModuleBase):
         scores[succ, : s_scores.shape[1]] = s_scores
         node[succ, : s_node.shape[1]] = s_node
         if (~succ).any():  # a failed episode's steps map to nodes by I; none is a goal step
-            fs, fm = self._failures
+            fs, fm = failures
             fnode = torch.full(fm.shape, -1, dtype=torch.long)
-            fnode[fm] = match(fs[fm], self.graph.steps, self.cfg.mode, self.cfg.phi_sim, self.n_actions)
+            fnode[fm] = self.graph.match(fs[fm])
             node[~succ] = fnode
         info.update(nodes=self.graph.num_nodes, edges=self.graph.num_edges, height=self.graph.height,
                     tree_nodes=int((self.graph.depth >= 0).sum()))
@@ -308,7 +308,7 @@ class CausalDiscovery(TensorDictModuleBase):
         episodes.set_non_tensor(("causal", "info"), dict(info))
         return episodes
 
-    def _discover(self, episodes, steps, mask, lengths, info) -> None:
+    def _discover(self, episodes, steps, mask, lengths, failures, info) -> None:
         cfg = self.cfg
         E, L, Dm = steps.shape
         with torch.random.fork_rng():
@@ -322,7 +322,7 @@ class CausalDiscovery(TensorDictModuleBase):
                                             cfg.tf_length_buckets)
             scores = attention_scores(self._tf, steps, lengths, source=cfg.attention_source,
                                       length_buckets=cfg.tf_length_buckets)
-            node_steps, node_scores, dictionary = self._nodes(steps, lengths, scores, *self._failures, info)
+            node_steps, node_scores, dictionary = self._nodes(steps, lengths, scores, *failures, info)
             K = node_steps.shape[0]
             node = torch.full((E, L), -1, dtype=torch.long)
             node[mask] = match(steps[mask], node_steps, cfg.mode, cfg.phi_sim, self.n_actions)

@@ -138,7 +138,7 @@ class IntrinsicRewardTransform(Transform):
         self._write(next_tensordict, self._bonus(obs, action).reshape(lead))
         return next_tensordict
 
-    def _check_forward(self, tensordict: TensorDictBase) -> None:
+    def _check_forward(self) -> None:
         if self.counts_visits and not self.training:
             raise RuntimeError(
                 f"{type(self).__name__} counts visits, so recomputing it on a replay-buffer sample (random "
@@ -149,7 +149,7 @@ class IntrinsicRewardTransform(Transform):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Applies the transform to a batch ``[*B, T]`` (or a flat batch in step order) that has ``"next"``."""
-        self._check_forward(tensordict)
+        self._check_forward()
         obs, action, lead = self._flat(tensordict, time_major=True)
         bonus = self._bonus(obs, action).reshape(lead)
         if tensordict.batch_dims >= 2:
@@ -192,7 +192,7 @@ class AddIntrinsicReward(Transform):
     def _mix(self, next_td: TensorDictBase) -> TensorDictBase:
         reward = next_td.get("reward")
         bonus = next_td.get(self.in_key).reshape(reward.shape)
-        next_td.set("reward", reward + (bonus if self.scale == 1.0 else self.scale * bonus))
+        next_td.set("reward", reward + self.scale * bonus)
         return next_td
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:

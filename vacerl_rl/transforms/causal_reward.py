@@ -216,7 +216,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         """Applies the transform to a batch ``[*B, T]`` (or a flat sample, read as one sequence)
         that has ``"next"``; with ``once_per_episode`` an episode starts at ``t = 0`` and after
         each ``("next", "done")``."""
-        self._check_forward(tensordict)
+        self._check_forward()
         if not self.once_per_episode or self._k == 0:
             return super().forward(tensordict)
         obs, action, lead = self._flat(tensordict, time_major=True)  # lead = [T, *B]
