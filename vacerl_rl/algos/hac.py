@@ -27,7 +27,8 @@ __all__ = ["BoundedQValue", "HACLoss"]
 
 
 class BoundedQValue(nn.Module):
-    """``-H * sigmoid(net(...))``: a critic whose values lie in ``[-H, 0]``.
+    """``-H * sigmoid(net(...))``: a critic whose values lie in ``[-H, 0]``. With ``concat`` the
+    inputs are concatenated for ``net``.
 
     Examples:
         >>> q = BoundedQValue(nn.Linear(3, 1), horizon=10)
@@ -36,13 +37,14 @@ class BoundedQValue(nn.Module):
         True
     """
 
-    def __init__(self, net: nn.Module, horizon: int) -> None:
+    def __init__(self, net: nn.Module, horizon: int, concat: bool = True) -> None:
         super().__init__()
-        self.net, self.horizon = net, float(horizon)
+        self.net, self.horizon, self.concat = net, float(horizon), bool(concat)
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        x = torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0]
-        return -self.horizon * torch.sigmoid(self.net(x))
+        if self.concat:  # ``net`` takes one tensor; with ``concat=False`` it takes the inputs as they come
+            inputs = (torch.cat(inputs, -1),) if len(inputs) > 1 else inputs
+        return -self.horizon * torch.sigmoid(self.net(*inputs))
 
 
 class HACLoss(LossModule):

@@ -1,0 +1,164 @@
+"""DDPG+HER through torchrl: ``DDPGLoss``, ``SoftUpdate``, a ``Collector`` and the ``HERReplayBuffer``
+of :func:`~vacerl_rl.data.her.make_her_buffer` (future strategy, offsets 1..T)."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictSequential
+from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
+from torchrl.modules import AdditiveGaussianModule, EGreedyModule
+from torchrl.objectives import DDPGLoss, SoftUpdate
+
+from vacerl_rl._checks import check
+from vacerl_rl.algos.goal_models import make_goal_actor, make_goal_critic
+from vacerl_rl.data.her import make_her_buffer
+
+__all__ = ["DDPGHERConfig", "DDPGHERAgent"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class DDPGHERConfig:
+    """DDPG+HER settings (the ``algo=ddpg_her`` schema); sources in brackets.
+
+    The defaults are rl-baselines3-zoo's FetchReach entry; ``experiment=fetch/pick_and_place_ddpg_her``
+    sets its Push / PickAndPlace entry (3 x 512, batch 2048).
+
+    Attributes:
+        name: the algorithm (``ddpg_her``).
+        hidden: width of the actor and critic layers [rl-zoo FetchReach: 64].
+        layers: hidden layers [rl-zoo FetchReach: 2].
+        lr: Adam learning rate of actor and critic [rl-zoo: 1e-3].
+        gamma: discount [rl-zoo: 0.95].
+        tau: soft target update rate [rl-zoo: 0.05].
+        batch_size: transitions per update [rl-zoo FetchReach: 256].
+        buffer_size: transitions kept [rl-zoo: 1e6].
+        her_ratio: relabelled share of a sample [HER future, k = 4: 0.8].
+        learning_starts: frames collected before the first update [rl-zoo: 1000].
+        updates_per_frame: gradient steps per collected frame [SB3 train_freq 1, gradient_steps 1].
+        noise: Gaussian action noise, times the action's half range [Plappert et al. 2018: 0.2].
+        random_prob: probability of a uniform random action [Plappert et al. 2018: 0.3].
+    """
+
+    name: str = "ddpg_her"
+    hidden: int = 64
+    layers: int = 2
+    lr: float = 1e-3
+    gamma: float = 0.95
+    tau: float = 0.05
+    batch_size: int = 256
+    buffer_size: int = 1_000_000
+    her_ratio: float = 0.8
+    learning_starts: int = 1000
+    updates_per_frame: float = 1.0
+    noise: float = 0.2
+    random_prob: float = 0.3
+
+    def __post_init__(self) -> None:
+        for k in ("hidden", "layers", "batch_size", "buffer_size"):
+            check(f"algo.{k}", getattr(self, k), int(getattr(self, k)) >= 1, "an integer >= 1")
+        check("algo.learning_starts", self.learning_starts, int(self.learning_starts) >= 0, "an integer >= 0")
+        check("algo.lr", self.lr, self.lr > 0, "a number > 0")
+        check("algo.gamma", self.gamma, 0 < self.gamma <= 1, "a number in (0, 1]")
+        check("algo.tau", self.tau, 0 < self.tau <= 1, "a number in (0, 1]")
+        for k in ("her_ratio", "random_prob"):
+            check(f"algo.{k}", getattr(self, k), 0 <= getattr(self, k) <= 1, "a number in [0, 1]")
+        for k in ("updates_per_frame", "noise"):
+            check(f"algo.{k}", getattr(self, k), getattr(self, k) >= 0, "a number >= 0")
+
+
+class DDPGHERAgent:
+    """The DDPG actor and critic, their losses and optimisers, the HER buffer and the exploration policy.
+
+    Args:
+        env: the training env (Fetch, from :func:`~vacerl_rl.envs.make_env`).
+        cfg: the settings.
+        reward_fn: the relabelled transitions' reward (:func:`~vacerl_rl.data.her.compute_reward_fn`).
+
+    Examples:
+        >>> from vacerl_rl._torchrl_private import gym_env
+        >>> from vacerl_rl.data.her import compute_reward_fn
+        >>> from vacerl_rl.envs import make_env
+        >>> env = make_env("FetchReach", seed=0)
+        >>> agent = DDPGHERAgent(env, DDPGHERConfig(batch_size=16, learning_starts=0),
+        ...                      compute_reward_fn(gym_env(env).unwrapped.compute_reward))
+        >>> agent.observe(env.rollout(100, agent.policy, break_when_any_done=False))
+        >>> sorted(agent.update(100))
+        ['loss_actor', 'loss_value']
+    """
+
+    def __init__(self, env: EnvBase, cfg: DDPGHERConfig, reward_fn) -> None:
+        self.cfg = cfg
+        obs_dim = int(env.observation_spec["observation"].shape[-1])
+        goal_dim = int(env.observation_spec["desired_goal"].shape[-1])
+        spec = env.action_spec
+        low, high = spec.space.low.float(), spec.space.high.float()
+        self.actor = make_goal_actor(obs_dim, goal_dim, low, high, cfg.hidden, cfg.layers)
+        self.critic = make_goal_critic(obs_dim, goal_dim, int(low.numel()), cfg.hidden, cfg.layers)
+        noise = AdditiveGaussianModule(spec=spec, sigma_init=1.0, sigma_end=1.0, annealing_num_steps=1,
+                                       std=cfg.noise * float((high - low).max() / 2))
+        #: the collector's policy: the actor, Gaussian noise, then a uniform action with ``random_prob``
+        self.policy = TensorDictSequential(self.actor, noise, EGreedyModule(spec, eps_init=cfg.random_prob,
+                                                                            eps_end=cfg.random_prob))
+        self.loss = DDPGLoss(self.actor, self.critic, delay_actor=True, delay_value=True)
+        self.loss.make_value_estimator(gamma=cfg.gamma)
+        self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
+        self.actor_optim = torch.optim.Adam(list(self.loss.actor_network_params.values(True, True)), lr=cfg.lr)
+        self.critic_optim = torch.optim.Adam(list(self.loss.value_network_params.values(True, True)), lr=cfg.lr)
+        self.buffer = make_her_buffer(reward_fn, cfg.buffer_size, cfg.batch_size, her_ratio=cfg.her_ratio)
+        self.frames = 0
+        self._owed = 0.0  # fractional gradient steps carried to the next batch
+
+    def observe(self, batch: TensorDictBase) -> None:
+        """Stores a batch of transitions (flattened; episode ends from ``("next", "done")``)."""
+        flat = batch.reshape(-1).exclude("collector")
+        self.buffer.extend(flat)
+        self.frames += flat.numel()
+
+    def update(self, frames: int) -> dict[str, float]:
+        """``updates_per_frame * frames`` gradient steps (none before ``learning_starts``)."""
+        if self.frames < self.cfg.learning_starts:
+            return {}
+        self._owed += self.cfg.updates_per_frame * frames
+        steps = int(self._owed)
+        self._owed -= steps
+        la = lv = 0.0
+        for _ in range(steps):
+            out = self.loss(self.buffer.sample())
+            self.critic_optim.zero_grad()
+            self.actor_optim.zero_grad()
+            # the actor's loss reads the critic with detached parameters: one backward, two steps
+            (out["loss_value"] + out["loss_actor"]).backward()
+            self.critic_optim.step()
+            self.actor_optim.step()
+            self.target_updater.step()
+            la, lv = la + out["loss_actor"].item(), lv + out["loss_value"].item()
+        return {"loss_actor": la / steps, "loss_value": lv / steps} if steps else {}
+
+    def evaluate(self, env: EnvBase, episodes: int, max_steps: int) -> dict[str, float]:
+        """Deterministic episodes; success is the env's at an episode's last step."""
+        wins = ret = 0.0
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            for _ in range(episodes):
+                td = env.rollout(max_steps, self.actor, break_when_any_done=True)
+                wins += float(td["next", "success"][-1])
+                ret += float(td["next", "reward"].sum())
+        return {"eval_success": wins / episodes, "eval_return": ret / episodes}
+
+    def state_dict(self) -> dict:
+        return {"loss": self.loss.state_dict(), "actor_optim": self.actor_optim.state_dict(),
+                "critic_optim": self.critic_optim.state_dict(), "buffer": self.buffer.state_dict(),
+                "frames": self.frames, "owed": self._owed}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.actor_optim.load_state_dict(state["actor_optim"])
+        self.critic_optim.load_state_dict(state["critic_optim"])
+        if state["buffer"]["_storage"].get("initialized", False):
+            self.buffer.load_state_dict(state["buffer"])
+        self.frames, self._owed = int(state["frames"]), float(state["owed"])
