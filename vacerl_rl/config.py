@@ -5,7 +5,7 @@ Each config group's schema is the dataclass the code itself takes, written once:
 | group | schema | selects |
 |---|---|---|
 | ``task`` | :class:`TaskConfig` | the task id and how its env is built |
-| ``algo`` | :class:`~vacerl_rl.algos.ppo.PPOConfig` | ``algo=ppo`` (``ppo_small``: shorter rollouts) |
+| ``algo`` | one dataclass per algorithm (:data:`ALGOS`) | ``algo=ppo`` (``ppo_small``: shorter rollouts), ``algo=hac``, ``algo=ddpg_her`` |
 | ``exploration`` | one dataclass per method (:data:`vacerl_rl.exploration.EXPLORATIONS`) | ``exploration=<name>`` |
 | ``causal`` | :class:`~vacerl_rl.causal.CausalDiscoveryConfig` | the discovery stage |
 | ``schedule`` | :class:`~vacerl_rl.exploration.ScheduleConfig` | H_s, T_s, the buffer size |
@@ -24,11 +24,14 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from vacerl_rl._checks import check
+from vacerl_rl.algos.ddpg_her import DDPGHERConfig
+from vacerl_rl.algos.hac_agent import HACConfig
 from vacerl_rl.algos.ppo import PPOConfig
 from vacerl_rl.causal import CausalDiscoveryConfig
 from vacerl_rl.exploration import EXPLORATIONS, ScheduleConfig
 
 __all__ = [
+    "ALGOS",
     "TaskConfig",
     "LoggerConfig",
     "EvalConfig",
@@ -38,6 +41,10 @@ __all__ = [
     "typed_config",
     "to_objects",
 ]
+
+
+#: ``algo=<name>`` -> its schema: PPO on the discrete tasks, HAC and DDPG+HER on the Fetch tasks
+ALGOS: dict[str, type] = {"ppo": PPOConfig, "hac": HACConfig, "ddpg_her": DDPGHERConfig}
 
 
 @dataclass
@@ -123,11 +130,12 @@ class TrainConfig:
 
 def register_configs() -> None:
     """Registers ``base_config`` (the schema ``conf/config.yaml`` extends) and every group's
-    schema: ``algo/ppo``, ``exploration/<name>`` for each method, ``causal/default``,
-    ``schedule/default``."""
+    schema: ``algo/<name>`` for each of :data:`ALGOS`, ``exploration/<name>`` for each method,
+    ``causal/default``, ``schedule/default``."""
     cs = ConfigStore.instance()
     cs.store(name="base_config", node=TrainConfig)
-    cs.store(group="algo", name="ppo", node=PPOConfig)
+    for name, cls in ALGOS.items():
+        cs.store(group="algo", name=name, node=cls)
     for name, cls in EXPLORATIONS.items():
         cs.store(group="exploration", name=name, node=cls.config_class)
     cs.store(group="causal", name="default", node=CausalDiscoveryConfig)
@@ -136,11 +144,13 @@ def register_configs() -> None:
 
 def typed_config(cfg: DictConfig | dict) -> DictConfig:
     """A plain config (as a checkpoint stores it) merged into the schemas, so it is validated as a
-    composed one is: ``algo`` into :class:`~vacerl_rl.algos.ppo.PPOConfig`, ``exploration`` into
-    its method's dataclass."""
+    composed one is: ``algo`` into its algorithm's dataclass, ``exploration`` into its method's."""
     plain = OmegaConf.create(cfg) if isinstance(cfg, dict) else cfg
     schema = OmegaConf.structured(TrainConfig)
-    schema.algo = OmegaConf.structured(PPOConfig)
+    algo = plain.algo.get("name", "ppo")
+    if algo not in ALGOS:
+        raise ValueError(f"Unknown algo {algo!r}; valid: {', '.join(ALGOS)}")
+    schema.algo = OmegaConf.structured(ALGOS[algo])
     name = plain.exploration.name
     if name not in EXPLORATIONS:
         raise ValueError(f"Unknown exploration {name!r}; valid: {', '.join(EXPLORATIONS)}")

@@ -20,37 +20,29 @@ states, so ``resume=<run dir>`` ends with the numbers an uninterrupted run gives
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import logging
 import os
 import pickle
-import random
-import signal
-import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector
-from torchrl.envs import EnvBase, TransformedEnv
-from torchrl.record.loggers.csv import CSVLogger
+from torchrl.envs import EnvBase
 
-from vacerl_rl._torchrl_private import collector_carrier, gym_env, set_collector_carrier, set_gym_env
+from vacerl_rl._run_base import EVAL_SEED_OFFSET, Interrupted, RunBase, pickle_env
+from vacerl_rl._torchrl_private import collector_carrier, set_collector_carrier, set_gym_env
 from vacerl_rl.algos.ppo import PPOUpdater, evaluate_policy, make_ppo_models
-from vacerl_rl.config import to_objects
 from vacerl_rl.envs import TASKS, make_env
 from vacerl_rl.exploration import RunContext, make_exploration
 
-__all__ = ["Runner", "CHECKPOINT", "CHECKPOINT_FORMAT", "EVAL_SEED_OFFSET", "ACTION_NAMES"]
+__all__ = ["Runner", "CHECKPOINT", "CHECKPOINT_FORMAT", "EVAL_SEED_OFFSET", "ACTION_NAMES", "check_task"]
 
 log = logging.getLogger(__name__)
 
-#: evaluation envs are seeded at ``seed + EVAL_SEED_OFFSET``, training envs at ``seed + i``
-EVAL_SEED_OFFSET = 1_000_003
 #: labels of the discrete actions, for the graph drawings
 ACTION_NAMES = {
     "frozenlake": ["left", "down", "right", "up"],
@@ -59,42 +51,24 @@ ACTION_NAMES = {
 }
 
 _METRIC_FIELDS = ["frames", "eval_return", "eval_success", "fps", "train_success_episodes"]
-_ROUND_FIELDS = ["round", "frames", "episodes", "nodes", "edges", "height", "tree_nodes", "discovery_s",
-                 "phase1_s", "phase2_s", "phase3_s", "reward_factor"]
 CHECKPOINT = "checkpoint.pt"
 #: the layout of ``checkpoint.pt``; a checkpoint of another layout is refused with a message
 CHECKPOINT_FORMAT = 2
 
 
-def _seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed % 2**32)
-    torch.manual_seed(seed)
+def check_task(cfg: DictConfig, discrete: bool) -> None:
+    """Refuses an unknown task id, or a task of the wrong kind for the algorithm, naming the valid ones
+    (before any directory is made)."""
+    task, algo = cfg.task.id, cfg.algo.name
+    if task not in TASKS:
+        raise ValueError(f"Unknown task id {task!r}. Valid ids: {', '.join(TASKS)}")
+    if TASKS[task].discrete != discrete:
+        valid = [t for t, spec in TASKS.items() if spec.discrete == discrete]
+        raise ValueError(f"algo={algo} does not run task {task!r}; its tasks: {', '.join(valid)}")
 
 
-def _pickle_env(env: TransformedEnv) -> bytes | None:
-    """The gym env behind ``make_env``'s GymWrapper (one env or a ``SyncVectorEnv``), pickled."""
-    try:
-        return pickle.dumps(gym_env(env))
-    except Exception as err:  # NLE (MiniHack) holds C state and file handles
-        log.warning("the gym env cannot be pickled (%s): a resumed run starts fresh episodes", err)
-        return None
-
-
-def _extra_logger(kind: str, make):
-    try:
-        return make()
-    except ImportError as err:
-        raise ImportError(f"logger.{kind}=true needs the {kind} package: pip install 'vacerl_rl[{kind}]' "
-                          f"(or pip install {kind}); {err}") from err
-
-
-class _Interrupted(Exception):
-    pass
-
-
-class Runner:
-    """Builds the components of one run from its config and drives the loop.
+class Runner(RunBase):
+    """Builds the components of one PPO run from its config and drives the loop.
 
     Args:
         cfg: the composed config (``conf/config.yaml`` and its groups; see :mod:`vacerl_rl.config`).
@@ -115,16 +89,12 @@ class Runner:
     """
 
     def __init__(self, cfg: DictConfig, run_dir: Path) -> None:
-        self.cfg = cfg
-        conf = to_objects(cfg)  # every value checked
-        if conf.task.id not in TASKS:
-            raise ValueError(f"Unknown task id {conf.task.id!r}. Valid ids: {', '.join(TASKS)}")
-        if not TASKS[conf.task.id].discrete:
-            raise ValueError(f"algo=ppo needs a discrete task; {conf.task.id!r} is a Fetch task")
-        self.conf = conf
-        self.run_dir = Path(run_dir)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        _seed_everything(conf.seed)
+        check_task(cfg, discrete=True)
+        super().__init__(cfg, run_dir)
+        conf = self.conf
+        if conf.schedule.unit != "frames":
+            raise ValueError(f"schedule.unit={conf.schedule.unit!r} counts HAC episodes; algo=ppo counts "
+                             "schedule.head_frames and schedule.rebuild_every in frames (schedule.unit=frames)")
         self.spec = TASKS[conf.task.id]
         self.max_steps = int(conf.task.max_steps or self.spec.max_steps)
         self.ppo_cfg = conf.algo
@@ -133,22 +103,15 @@ class Runner:
         self.n_actions = int(self.env.action_spec.space.n)
         self.obs_shape = tuple(self.env.observation_spec["observation"].shape[len(self.env.batch_size):])
         self.actor, self.critic = make_ppo_models(self.env, self.spec.obs_kind, self.ppo_cfg.hidden)
-        self.generator = torch.Generator().manual_seed(conf.seed)
         self.updater = PPOUpdater(self.actor, self.critic, self.ppo_cfg, generator=self.generator)
         self.exploration = make_exploration(conf.exploration, self._context())
         if self.exploration.transform is not None:
             self.env.append_transform(self.exploration.transform)
-        self.csv_logger = CSVLogger(exp_name="logs", log_dir=str(self.run_dir))
-        self.extra_loggers = self._make_extra_loggers()
-        self.metrics: list[dict] = []
-        self.rounds: list[dict] = []
         self.frames = 0
         self.train_success_episodes = 0
         self.next_round = conf.schedule.head_frames if self.exploration.uses_rounds else None
         self.next_eval = conf.eval.every if conf.eval.every > 0 else None
         self.next_checkpoint = conf.checkpoint.every if conf.checkpoint.every > 0 else None
-        self.wall_before = 0.0  # wall seconds of the run before a resume
-        self._signal = None
 
     # ------------------------------------------------------------------ building blocks
     def _make_env(self, seed: int, num_envs: int = 1) -> EnvBase:
@@ -168,36 +131,6 @@ class Runner:
                           causal=dataclasses.replace(causal, mode=mode, action_names=names),
                           schedule=self.conf.schedule, minibatch=self.ppo_cfg.batch_size)
 
-    def _make_extra_loggers(self) -> list:
-        loggers, lc = [], self.conf.logger
-        if lc.tensorboard:
-            def tensorboard():
-                from torchrl.record.loggers.tensorboard import TensorboardLogger
-
-                return TensorboardLogger(exp_name="tb", log_dir=str(self.run_dir))
-
-            loggers.append(_extra_logger("tensorboard", tensorboard))
-        if lc.wandb:
-            def wandb():
-                from torchrl.record.loggers.wandb import WandbLogger
-
-                return WandbLogger(exp_name=self.run_dir.name, project=lc.wandb_project, save_dir=str(self.run_dir))
-
-            loggers.append(_extra_logger("wandb", wandb))
-        return loggers
-
-    def _log_scalars(self, values: dict, step: int) -> None:
-        for logger in [self.csv_logger, *self.extra_loggers]:
-            for k, v in values.items():
-                logger.log_scalar(k, float(v), step=step)
-
-    @staticmethod
-    def _write_csv(path: Path, fields: list[str], rows: list[dict]) -> None:
-        with open(path, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
-            w.writeheader()
-            w.writerows(rows)
-
     # ------------------------------------------------------------------ evaluation
     def evaluate(self) -> dict:
         ev = self.conf.eval
@@ -211,38 +144,10 @@ class Runner:
         self._log_scalars({"eval_return": ev["eval_return"], "eval_success": ev["eval_success"]}, self.frames)
         return row
 
-    # ------------------------------------------------------------------ rounds
-    def run_round(self) -> dict:
-        """One round of the exploration method; its row goes to ``rounds.csv``, its graph to ``graphs/``."""
-        r = len(self.rounds)
-        result = self.exploration.round(r, self.frames)
-        info = result.row
-        self.rounds.append(info)
-        graph = result.graph
-        if graph is not None:
-            gdir = self.run_dir / "graphs"
-            gdir.mkdir(exist_ok=True)
-            graph.save(gdir / f"round_{r}.json")
-            (gdir / f"round_{r}.dot").write_text(graph.to_dot())
-            try:
-                graph.draw(gdir / f"round_{r}.png")
-            except Exception as err:  # a drawing must never stop training
-                log.warning("could not draw graph round %d: %s", r, err)
-        self._write_csv(self.run_dir / "rounds.csv", _ROUND_FIELDS, self.rounds)
-        if graph is not None:
-            self._log_scalars({k: info[k] for k in ("nodes", "edges", "height", "discovery_s")}, self.frames)
-            log.info("round %d at %d frames: %d episodes, %d nodes, %d edges, tree height %d, %.1f s", r,
-                     self.frames, info["episodes"], info["nodes"], info["edges"], info["height"], info["discovery_s"])
-        return info
-
     # ------------------------------------------------------------------ checkpoints
     def _components(self) -> dict:
         """Everything with a ``state_dict``: a checkpoint is a loop over these."""
         return {"actor": self.actor, "critic": self.critic, "ppo": self.updater, "exploration": self.exploration}
-
-    def _rng_state(self) -> dict:
-        return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
-                "generator": self.generator.get_state()}
 
     def save_checkpoint(self, collector: Collector) -> Path:
         """Writes ``checkpoint.pt`` atomically (a crash while saving keeps the previous one)."""
@@ -255,7 +160,7 @@ class Runner:
             "wall_s": self.wall_before + (time.perf_counter() - self._t0),
             "components": {name: c.state_dict() for name, c in self._components().items()},
             "collector": collector.state_dict(), "carrier": collector_carrier(collector).clone(),
-            "train_env": _pickle_env(self.env), "eval_env": _pickle_env(self.eval_env),
+            "train_env": pickle_env(self.env), "eval_env": pickle_env(self.eval_env),
             "rng": self._rng_state(),
         }
         path = self.run_dir / CHECKPOINT
@@ -281,34 +186,8 @@ class Runner:
         collector.load_state_dict(state["collector"])
         if state["train_env"] is not None:
             set_collector_carrier(collector, state["carrier"])
-        rng = state["rng"]
-        torch.set_rng_state(rng["torch"])
-        np.random.set_state(rng["numpy"])
-        random.setstate(rng["random"])
-        self.generator.set_state(rng["generator"])
+        self._set_rng_state(state["rng"])
         log.info("resumed %s at %d frames", self.run_dir, self.frames)
-
-    def _on_signal(self, signum, frame) -> None:
-        log.warning("signal %d: finishing the batch, saving a checkpoint and stopping", signum)
-        self._signal = signum
-
-    def graph_text(self) -> str:
-        """The last causal tree as indented text (empty when there is none)."""
-        g = self.exploration.graph
-        if g is None:
-            return ""
-        children: dict[int, list[int]] = {}
-        for child, parent in g.tree_edges():
-            children.setdefault(parent, []).append(child)
-        lines: list[str] = []
-
-        def walk(i: int, indent: int) -> None:
-            lines.append("  " * indent + g.node_label(i))
-            for c in children.get(i, []):
-                walk(c, indent + 1)
-
-        walk(0, 0)
-        return "\n".join(lines)
 
     # ------------------------------------------------------------------ loop
     def train(self, resume: bool = False) -> dict:
@@ -328,9 +207,7 @@ class Runner:
 
             bar = tqdm(total=total, initial=self.frames, desc=f"{conf.task.id}/{conf.exploration.name}", unit="f",
                        leave=False)
-        old_handlers = {}
-        if threading.current_thread() is threading.main_thread():  # signals reach the main thread only
-            old_handlers = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        old_handlers = self._install_signals()
         stop_after = conf.stop_after_frames
         last = self.metrics[-1] if self.metrics else {}
         interrupted = False
@@ -366,13 +243,12 @@ class Runner:
                 if stop:
                     if self.frames < total:
                         self.save_checkpoint(collector)
-                        raise _Interrupted
+                        raise Interrupted
                     break  # the budget is done: finish as an uninterrupted run
-        except _Interrupted:
+        except Interrupted:
             interrupted = True
         finally:
-            for s, h in old_handlers.items():
-                signal.signal(s, h)
+            self._restore_signals(old_handlers)
             collector.shutdown()
             if bar is not None:
                 bar.close()

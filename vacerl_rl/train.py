@@ -1,8 +1,8 @@
 """``vacerl-train``: the Hydra entry point (``python -m vacerl_rl.train`` is the same program).
 
 The path from config to numbers: Hydra composes ``conf/config.yaml`` with its groups (schemas in
-:mod:`vacerl_rl.config`), :class:`~vacerl_rl.runner.Runner` builds the env, PPO and the exploration
-method from it and runs the loop, and the run directory receives ``metrics.csv``, ``rounds.csv``,
+:mod:`vacerl_rl.config`), :class:`~vacerl_rl.runner.Runner` (PPO) or :class:`~vacerl_rl.goal_runner.GoalRunner`
+(HAC, DDPG+HER) builds the env, the agent and the exploration method from it and runs the loop, and the run directory receives ``metrics.csv``, ``rounds.csv``,
 ``graphs/`` and ``summary.json``.
 
 ``resume=<run dir>`` continues an interrupted run in its own directory, with the config it was
@@ -21,9 +21,10 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from vacerl_rl.config import register_configs
+from vacerl_rl.goal_runner import AGENTS, GoalRunner
 from vacerl_rl.runner import CHECKPOINT, Runner
 
-__all__ = ["main", "run", "CONF_DIR", "resume_dir"]
+__all__ = ["main", "run", "make_runner", "CONF_DIR", "resume_dir"]
 
 log = logging.getLogger(__name__)
 
@@ -47,6 +48,12 @@ def resume_dir(resume: str | None, default: str) -> str:
 if not OmegaConf.has_resolver("vacerl_run_dir"):
     OmegaConf.register_new_resolver("vacerl_run_dir", resume_dir)
     OmegaConf.register_new_resolver("vacerl_hydra_subdir", lambda resume: ".hydra/resume" if resume else ".hydra")
+
+
+def make_runner(cfg: DictConfig, run_dir: str | os.PathLike) -> Runner | GoalRunner:
+    """The loop of ``cfg.algo.name``: :class:`~vacerl_rl.runner.Runner` for PPO,
+    :class:`~vacerl_rl.goal_runner.GoalRunner` for the goal-conditioned algorithms (HAC, DDPG+HER)."""
+    return GoalRunner(cfg, Path(run_dir)) if cfg.algo.name in AGENTS else Runner(cfg, Path(run_dir))
 
 
 def run(cfg: DictConfig, run_dir: str | os.PathLike) -> dict:
@@ -78,7 +85,7 @@ def run(cfg: DictConfig, run_dir: str | os.PathLike) -> dict:
         saved.stop_after_frames = cfg.stop_after_frames
         saved.resume = str(resume)
         cfg = saved
-    runner = Runner(cfg, Path(run_dir))
+    runner = make_runner(cfg, run_dir)
     summary = runner.train(resume=bool(resume))
     if runner.graph_text():
         log.info("causal tree of the last round:\n%s", runner.graph_text())

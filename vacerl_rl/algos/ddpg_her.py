@@ -9,11 +9,13 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
+from torchrl.collectors import Collector
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 from torchrl.modules import AdditiveGaussianModule, EGreedyModule
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
 from vacerl_rl._checks import check
+from vacerl_rl._torchrl_private import collector_carrier, set_collector_carrier
 from vacerl_rl.algos.goal_models import make_goal_actor, make_goal_critic
 from vacerl_rl.data.her import make_her_buffer
 
@@ -79,6 +81,9 @@ class DDPGHERAgent:
         env: the training env (Fetch, from :func:`~vacerl_rl.envs.make_env`).
         cfg: the settings.
         reward_fn: the relabelled transitions' reward (:func:`~vacerl_rl.data.her.compute_reward_fn`).
+        episode_steps: the env's episode length: the collector's batches are whole episodes (the
+            Fetch tasks end only at their time limit), uniformly random for the first
+            ``learning_starts`` frames.
 
     Examples:
         >>> from vacerl_rl._torchrl_private import gym_env
@@ -86,13 +91,14 @@ class DDPGHERAgent:
         >>> from vacerl_rl.envs import make_env
         >>> env = make_env("FetchReach", seed=0)
         >>> agent = DDPGHERAgent(env, DDPGHERConfig(batch_size=16, learning_starts=0),
-        ...                      compute_reward_fn(gym_env(env).unwrapped.compute_reward))
-        >>> agent.observe(env.rollout(100, agent.policy, break_when_any_done=False))
-        >>> sorted(agent.update(100))
-        ['loss_actor', 'loss_value']
+        ...                      compute_reward_fn(gym_env(env).unwrapped.compute_reward), episode_steps=100)
+        >>> episode = agent.collect()
+        >>> episode.shape, bool(episode["next", "done"][-1]), sorted(agent.update(100))
+        (torch.Size([100]), True, ['loss_actor', 'loss_value'])
+        >>> agent.shutdown()
     """
 
-    def __init__(self, env: EnvBase, cfg: DDPGHERConfig, reward_fn) -> None:
+    def __init__(self, env: EnvBase, cfg: DDPGHERConfig, reward_fn, episode_steps: int) -> None:
         self.cfg = cfg
         obs_dim = int(env.observation_spec["observation"].shape[-1])
         goal_dim = int(env.observation_spec["desired_goal"].shape[-1])
@@ -113,12 +119,16 @@ class DDPGHERAgent:
         self.buffer = make_her_buffer(reward_fn, cfg.buffer_size, cfg.batch_size, her_ratio=cfg.her_ratio)
         self.frames = 0
         self._owed = 0.0  # fractional gradient steps carried to the next batch
+        self.collector = Collector(env, self.policy, frames_per_batch=int(episode_steps), total_frames=-1,
+                                   init_random_frames=cfg.learning_starts or None)
+        self._batches = iter(self.collector)
 
-    def observe(self, batch: TensorDictBase) -> None:
-        """Stores a batch of transitions (flattened; episode ends from ``("next", "done")``)."""
-        flat = batch.reshape(-1).exclude("collector")
-        self.buffer.extend(flat)
-        self.frames += flat.numel()
+    def collect(self) -> TensorDictBase:
+        """The next episode from the collector, stored in the HER buffer; ``[T]``."""
+        batch = next(self._batches).reshape(-1)
+        self.buffer.extend(batch.exclude("collector"))
+        self.frames += batch.numel()
+        return batch
 
     def update(self, frames: int) -> dict[str, float]:
         """``updates_per_frame * frames`` gradient steps (none before ``learning_starts``)."""
@@ -140,20 +150,24 @@ class DDPGHERAgent:
             la, lv = la + out["loss_actor"].item(), lv + out["loss_value"].item()
         return {"loss_actor": la / steps, "loss_value": lv / steps} if steps else {}
 
-    def evaluate(self, env: EnvBase, episodes: int, max_steps: int) -> dict[str, float]:
+    def evaluate(self, env: EnvBase, episodes: int) -> dict[str, float]:
         """Deterministic episodes; success is the env's at an episode's last step."""
         wins = ret = 0.0
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             for _ in range(episodes):
-                td = env.rollout(max_steps, self.actor, break_when_any_done=True)
+                td = env.rollout(self.collector.frames_per_batch, self.actor, break_when_any_done=True)
                 wins += float(td["next", "success"][-1])
                 ret += float(td["next", "reward"].sum())
         return {"eval_success": wins / episodes, "eval_return": ret / episodes}
 
+    def shutdown(self) -> None:
+        self.collector.shutdown()
+
     def state_dict(self) -> dict:
         return {"loss": self.loss.state_dict(), "actor_optim": self.actor_optim.state_dict(),
                 "critic_optim": self.critic_optim.state_dict(), "buffer": self.buffer.state_dict(),
-                "frames": self.frames, "owed": self._owed}
+                "frames": self.frames, "owed": self._owed, "collector": self.collector.state_dict(),
+                "carrier": collector_carrier(self.collector).clone()}
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
@@ -162,3 +176,5 @@ class DDPGHERAgent:
         if state["buffer"]["_storage"].get("initialized", False):
             self.buffer.load_state_dict(state["buffer"])
         self.frames, self._owed = int(state["frames"]), float(state["owed"])
+        self.collector.load_state_dict(state["collector"])
+        set_collector_carrier(self.collector, state["carrier"])

@@ -99,6 +99,8 @@ class HACLoss(LossModule):
     value_network: TensorDictModule
     actor_network_params: TensorDictParams
     value_network_params: TensorDictParams
+    target_actor_network_params: TensorDictParams | None  # None: no target networks
+    target_value_network_params: TensorDictParams | None
 
     def __init__(self, actor_network: TensorDictModule, value_network: TensorDictModule, *, horizon: int,
                  gamma: float, loss_function: str = "l2") -> None:

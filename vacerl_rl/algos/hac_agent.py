@@ -208,17 +208,35 @@ class HACAgent:
         a = level.act(obs, goal) + noise * level.half_range * torch.randn(level.low.shape, generator=self.generator)
         return torch.maximum(torch.minimum(a, level.high), level.low)
 
-    def run_episode(self, train: bool = True) -> TensorDictBase:
+    def collect(self) -> TensorDictBase:
+        """One training episode (:meth:`run_episode`)."""
+        return self.run_episode(train=True)
+
+    def evaluate(self, env: EnvBase, episodes: int) -> dict[str, float]:
+        """Deterministic episodes on ``env`` (every level without noise, nothing stored); success
+        is the top goal reached."""
+        wins = ret = 0.0
+        for _ in range(episodes):
+            ep = self.run_episode(train=False, env=env)
+            wins += float(ep["next", "success"][-1])
+            ret += float(ep["next", "reward"].sum())
+        return {"eval_success": wins / episodes, "eval_return": ret / episodes}
+
+    def shutdown(self) -> None:
+        """Nothing to release (the loop's interface)."""
+
+    def run_episode(self, train: bool = True, env: EnvBase | None = None) -> TensorDictBase:
         """One episode from a fresh reset (the top level's goal is the env's ``desired_goal``).
 
         With ``train`` the levels explore and store their transitions; without, every level acts
-        deterministically and nothing is stored. Returns the env steps as a ``[T]`` TensorDict
+        deterministically and nothing is stored. ``env`` defaults to the agent's own. Returns the env steps as a ``[T]`` TensorDict
         (``observation``, ``action``, ``next``) whose last step carries ``("next", "done")``; its
         ``("next", "success")`` says whether the top goal was reached.
         """
         self._steps: list[TensorDictBase] = []
         self._store: list[list[dict]] = [[] for _ in self.levels]
-        self._td = self.env.reset()
+        self._env = env if env is not None else self.env
+        self._td = self._env.reset()
         self._env_done = False
         top = len(self.levels) - 1
         self._run_level(top, self._td["desired_goal"].clone(), [], testing=not train, train=train)
@@ -247,7 +265,7 @@ class HACAgent:
             if i == 0:
                 step = self._td.clone()
                 step["action"] = action
-                step = self.env.step(step)
+                step = self._env.step(step)
                 self._steps.append(step.select("observation", "achieved_goal", "desired_goal", "action",
                                                ("next", "done"), ("next", "success"), ("next", "reward"),
                                                ("next", "achieved_goal")))
@@ -294,8 +312,9 @@ class HACAgent:
                                                   0.0 if bool(reached[t]) else -1.0, bool(reached[t])))
 
     # ------------------------------------------------------------------ learning
-    def update(self) -> dict[str, float]:
-        """``updates`` gradient steps per level; the mean losses per level."""
+    def update(self, frames: int = 0) -> dict[str, float]:
+        """``updates`` gradient steps per level after an episode (of ``frames`` frames, not used:
+        HAC counts updates per episode); the mean losses per level."""
         stats: dict[str, float] = {}
         for i, level in enumerate(self.levels):
             for k, v in level.update(self.cfg.updates, self.cfg.batch_size).items():

@@ -18,7 +18,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.transforms import Transform
 
-from vacerl_rl._checks import check
+from vacerl_rl._checks import check, check_choice
 from vacerl_rl.causal import CausalDiscoveryConfig, CausalGraph
 
 __all__ = ["ExplorationConfig", "ScheduleConfig", "RunContext", "Round", "ExplorationMethod"]
@@ -44,18 +44,23 @@ class ScheduleConfig:
         buffer_capacity: successful episodes kept for discovery (the oldest go first).
         failure_capacity: failed episodes kept beside them (the most recent), the evidence of the
             contrast scores (``causal.score``); they reach the stage only for those scores.
+        unit: what ``head_frames`` and ``rebuild_every`` count: ``frames`` (PPO), or ``episodes``
+            (HAC on the Fetch tasks, as the paper counts H_s and T_s there; the head phase is then
+            collected by the HAC agent itself).
     """
 
     head_frames: int = 2000
     rebuild_every: int = 2000
     buffer_capacity: int = 500
     failure_capacity: int = 100
+    unit: str = "frames"
 
     def __post_init__(self) -> None:
         check("schedule.head_frames", self.head_frames, int(self.head_frames) >= 0, "an integer >= 0")
         check("schedule.rebuild_every", self.rebuild_every, int(self.rebuild_every) >= 1, "an integer >= 1")
         check("schedule.buffer_capacity", self.buffer_capacity, int(self.buffer_capacity) >= 1, "an integer >= 1")
         check("schedule.failure_capacity", self.failure_capacity, int(self.failure_capacity) >= 0, "an integer >= 0")
+        check_choice("schedule.unit", self.unit, ("frames", "episodes"))
 
 
 @dataclass
@@ -72,6 +77,7 @@ class RunContext:
         causal: the discovery stage's config, its ``mode`` and ``action_names`` filled in for the task.
         schedule: the outer loop's config.
         minibatch: the algorithm's minibatch size.
+        goal_space: a goal-conditioned task's goal space (HAC on Fetch); ``None`` for the others.
     """
 
     obs_kind: str
@@ -83,6 +89,7 @@ class RunContext:
     causal: CausalDiscoveryConfig
     schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
     minibatch: int = 64
+    goal_space: Any = None
 
 
 @dataclass
@@ -121,6 +128,8 @@ class ExplorationMethod:
         self.cfg, self.ctx = cfg, ctx
         #: the transform appended to the training env (``None``: the reward is the env's)
         self.transform: Transform | None = None
+        #: the upper HAC levels' source of random subgoals (``None``: uniform in the goal space)
+        self.subgoal_sampler: Transform | None = None
 
     @property
     def graph(self) -> CausalGraph | None:
@@ -140,8 +149,11 @@ class ExplorationMethod:
 
     def state_dict(self) -> dict:
         """Everything the next frame depends on."""
-        return {"transform": self.transform.state_dict() if self.transform is not None else None}
+        return {"transform": self.transform.state_dict() if self.transform is not None else None,
+                "subgoal_sampler": self.subgoal_sampler.state_dict() if self.subgoal_sampler is not None else None}
 
     def load_state_dict(self, state: dict) -> None:
         if self.transform is not None:
             self.transform.load_state_dict(state["transform"])
+        if self.subgoal_sampler is not None:
+            self.subgoal_sampler.load_state_dict(state["subgoal_sampler"])

@@ -13,7 +13,7 @@ from vacerl_rl._checks import check
 from vacerl_rl.exploration._discovery import DiscoveryMethod
 from vacerl_rl.exploration.base import ExplorationConfig, Round, RunContext
 from vacerl_rl.exploration.registry import register
-from vacerl_rl.transforms import AddIntrinsicReward, CausalRewardTransform
+from vacerl_rl.transforms import AddIntrinsicReward, CausalRewardTransform, CausalSubgoalSampler
 
 __all__ = ["VACERLConfig", "VACERLExploration"]
 
@@ -35,6 +35,9 @@ class VACERLConfig(ExplorationConfig):
             fraction of ``r_g`` (``null``: no cap).
         count_term: divide by ``sqrt(n)`` as Eq. 6 does (``false``: ``r_causal`` alone, the
             paper's ablation).
+        subgoal_fraction: with ``algo=hac``, the share of the upper levels' random subgoals drawn
+            from the causal tree (Eq. 7; 0.5 and 0.7 in the paper); the reward settings above
+            then do not apply.
     """
 
     name: str = "vacerl"
@@ -44,10 +47,13 @@ class VACERLConfig(ExplorationConfig):
     once_per_episode: bool = True
     episode_cap: Optional[float] = 0.9
     count_term: bool = True
+    subgoal_fraction: float = 0.5
 
     def __post_init__(self) -> None:
         check("exploration.depth_alpha", self.depth_alpha, self.depth_alpha >= 0, "a number >= 0")
         check("exploration.scale", self.scale, self.scale >= 0, "a number >= 0")
+        check("exploration.subgoal_fraction", self.subgoal_fraction, 0 <= self.subgoal_fraction <= 1,
+              "a number in [0, 1]")
         if self.episode_cap is not None:
             check("exploration.episode_cap", self.episode_cap, self.episode_cap > 0, "a number > 0, or null")
             check("exploration.episode_cap", self.episode_cap, self.once_per_episode,
@@ -56,14 +62,21 @@ class VACERLConfig(ExplorationConfig):
 
 @register
 class VACERLExploration(DiscoveryMethod):
-    """The ``causal`` stage on the success buffer every round; the
-    :class:`~vacerl_rl.transforms.CausalRewardTransform` gets each new graph."""
+    """The ``causal`` stage on the success buffer every round; each new graph goes to the
+    :class:`~vacerl_rl.transforms.CausalRewardTransform` (PPO) or, on a goal-conditioned task
+    (``ctx.goal_space``: HAC), to the :class:`~vacerl_rl.transforms.CausalSubgoalSampler`."""
 
     name = "vacerl"
     config_class = VACERLConfig
 
     def __init__(self, cfg: VACERLConfig, ctx: RunContext) -> None:
         super().__init__(cfg, ctx)
+        self.bonus = None
+        if ctx.goal_space is not None:
+            gs = ctx.goal_space
+            self.subgoal_sampler = CausalSubgoalSampler(goal_index=gs.goal_index, low=gs.low, high=gs.high,
+                                                        fraction=cfg.subgoal_fraction, seed=ctx.seed)
+            return
         self.bonus = CausalRewardTransform(r_goal=cfg.r_goal, alpha=cfg.depth_alpha, scale=cfg.scale,
                                            once_per_episode=cfg.once_per_episode, episode_cap=cfg.episode_cap,
                                            count_term=cfg.count_term)
@@ -73,6 +86,9 @@ class VACERLExploration(DiscoveryMethod):
         result = self.rounds.run(index, frames)
         graph = result.graph
         if graph is None:
+            return result
+        if self.subgoal_sampler is not None:
+            self.subgoal_sampler.update_graph(graph)
             return result
         self.bonus.update_graph(graph)
         result.row["reward_factor"] = self.bonus.factor
