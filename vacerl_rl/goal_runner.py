@@ -14,7 +14,8 @@ Top to bottom, for one run:
 
 The run directory follows the PPO runner's contract (``metrics.csv`` with ``frames`` and
 ``episodes``, ``rounds.csv``, ``graphs/``, ``summary.json``, ``checkpoint.pt``); a checkpoint is
-taken between episodes, so ``resume=<run dir>`` continues where it stopped.
+taken between episodes and holds the envs' MuJoCo states and generators, so ``resume=<run dir>``
+ends with the numbers an uninterrupted run gives.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ import dataclasses
 import json
 import logging
 import os
-import pickle
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -33,13 +33,13 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 
-from vacerl_rl._run_base import EVAL_SEED_OFFSET, Interrupted, RunBase, pickle_env
-from vacerl_rl._torchrl_private import gym_env, set_gym_env
+from vacerl_rl._run_base import EVAL_SEED_OFFSET, Interrupted, RunBase
+from vacerl_rl._torchrl_private import gym_env
 from vacerl_rl.algos.ddpg_her import DDPGHERAgent
 from vacerl_rl.algos.hac_agent import HACAgent
 from vacerl_rl.data.her import compute_reward_fn
 from vacerl_rl.envs import TASKS, make_env
-from vacerl_rl.envs.goal_space import GoalSpace, fetch_goal_space
+from vacerl_rl.envs.goal_space import GoalSpace, fetch_env_state, fetch_goal_space, load_fetch_env_state
 from vacerl_rl.exploration import ExplorationMethod, RunContext, make_exploration
 from vacerl_rl.runner import CHECKPOINT, CHECKPOINT_FORMAT, check_task
 
@@ -151,7 +151,7 @@ class GoalRunner(RunBase):
                      "next_checkpoint": self.next_checkpoint},
             "wall_s": self.wall_before + (time.perf_counter() - self._t0),
             "components": {name: c.state_dict() for name, c in self._components().items()},
-            "train_env": pickle_env(self.env), "eval_env": pickle_env(self.eval_env),
+            "train_env": fetch_env_state(self.env), "eval_env": fetch_env_state(self.eval_env),
             "rng": self._rng_state(),
         }
         path = self.run_dir / CHECKPOINT
@@ -169,9 +169,8 @@ class GoalRunner(RunBase):
         for key, value in state["loop"].items():
             setattr(self, key, value)
         self.wall_before = state["wall_s"]
-        for env, blob in ((self.env, state["train_env"]), (self.eval_env, state["eval_env"])):
-            if blob is not None:
-                set_gym_env(env, pickle.loads(blob))
+        load_fetch_env_state(self.env, state["train_env"])
+        load_fetch_env_state(self.eval_env, state["eval_env"])
         for name, c in self._components().items():
             c.load_state_dict(state["components"][name])
         self._set_rng_state(state["rng"])

@@ -90,11 +90,11 @@ class Runner(RunBase):
 
     def __init__(self, cfg: DictConfig, run_dir: Path) -> None:
         check_task(cfg, discrete=True)
+        if cfg.schedule.unit != "frames":
+            raise ValueError(f"schedule.unit={cfg.schedule.unit!r} counts HAC episodes; algo=ppo counts "
+                             "schedule.head_frames and schedule.rebuild_every in frames (schedule.unit=frames)")
         super().__init__(cfg, run_dir)
         conf = self.conf
-        if conf.schedule.unit != "frames":
-            raise ValueError(f"schedule.unit={conf.schedule.unit!r} counts HAC episodes; algo=ppo counts "
-                             "schedule.head_frames and schedule.rebuild_every in frames (schedule.unit=frames)")
         self.spec = TASKS[conf.task.id]
         self.max_steps = int(conf.task.max_steps or self.spec.max_steps)
         self.ppo_cfg = conf.algo

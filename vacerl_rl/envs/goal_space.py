@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import torch
 from torchrl.envs import EnvBase
 
 from vacerl_rl._torchrl_private import gym_env
 
-__all__ = ["GoalSpace", "fetch_goal_space"]
+__all__ = ["GoalSpace", "fetch_goal_space", "fetch_env_state", "load_fetch_env_state"]
 
 #: margin (metres) added around the box the task draws its goals from
 GOAL_MARGIN = 0.05
@@ -61,3 +62,38 @@ def fetch_goal_space(env: EnvBase) -> GoalSpace:
         high[2] = max(float(high[2]), float(u.height_offset) + (AIR_HEIGHT if u.target_in_the_air else 0.0))
     index = [3, 4, 5] if u.has_object else [0, 1, 2]
     return GoalSpace(index, low, high, float(u.distance_threshold))
+
+
+_SIM_FIELDS = ("qpos", "qvel", "act", "ctrl", "mocap_pos", "mocap_quat", "qacc_warmstart")
+
+
+def _time_limits(env: EnvBase) -> list:
+    out, g = [], gym_env(env)
+    while g is not None:
+        if hasattr(g, "_elapsed_steps"):
+            out.append(g)
+        g = getattr(g, "env", None)
+    return out
+
+
+def fetch_env_state(env: EnvBase) -> dict:
+    """Everything the next step of a Fetch env depends on: the MuJoCo state, the goal, the env's
+    random generator and its time limit's counter (a gymnasium-robotics env pickles by rebuilding
+    itself from its arguments, which loses all of them)."""
+    u = gym_env(env).unwrapped
+    return {"sim": {k: getattr(u.data, k).copy() for k in _SIM_FIELDS}, "time": float(u.data.time),
+            "goal": u.goal.copy(), "np_random": u.np_random.bit_generator.state,
+            "elapsed": [w._elapsed_steps for w in _time_limits(env)]}
+
+
+def load_fetch_env_state(env: EnvBase, state: dict) -> None:
+    """Restores :func:`fetch_env_state` into an env built with the same arguments."""
+    u = gym_env(env).unwrapped
+    for k, v in state["sim"].items():
+        getattr(u.data, k)[...] = v
+    u.data.time = state["time"]
+    mujoco.mj_forward(u.model, u.data)
+    u.goal = state["goal"].copy()
+    u.np_random.bit_generator.state = state["np_random"]
+    for w, n in zip(_time_limits(env), state["elapsed"]):
+        w._elapsed_steps = n

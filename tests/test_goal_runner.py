@@ -1,0 +1,100 @@
+"""algo=hac and algo=ddpg_her through vacerl-train: the run-dir contract, exact resume, causal
+subgoals from the rounds, and the combinations refused with a message."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from vacerl_rl.goal_runner import GoalRunner
+from vacerl_rl.train import CONF_DIR, run
+
+TINY_CAUSAL = ["causal.T=1", "causal.F_s=20", "causal.Q_s=20", "causal.tf_epochs=2", "causal.H=4", "causal.M=6"]
+HAC = ["task=FetchReach", "algo=hac", "algo.updates=2", "algo.batch_size=64", "frames=600", "eval.episodes=2",
+       "eval.every=300", "logger.progress=false"]
+DDPG = ["task=FetchReach", "algo=ddpg_her", "exploration=none", "algo.learning_starts=100", "algo.batch_size=32",
+        "algo.updates_per_frame=0.2", "frames=500", "eval.episodes=2", "eval.every=300", "logger.progress=false"]
+ROUNDS = ["exploration=vacerl", "schedule.unit=episodes", "schedule.head_frames=3", "schedule.rebuild_every=4",
+          *TINY_CAUSAL]
+
+
+def _cfg(overrides):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def _rows(path):
+    with open(path) as f:
+        return [{k: v for k, v in r.items() if k != "fps"} for r in csv.DictReader(f)]
+
+
+@pytest.mark.parametrize("overrides", [HAC + ["exploration=none"], HAC + ROUNDS, DDPG],
+                         ids=["hac", "vacerl-hac", "ddpg_her"])
+def test_interrupted_goal_run_resumes_to_the_same_numbers(tmp_path, overrides):
+    full = GoalRunner(_cfg(overrides), tmp_path / "full")
+    full_summary = full.train()
+    part = run(_cfg(overrides + ["stop_after_frames=250"]), tmp_path / "part")
+    assert part["interrupted"] and (tmp_path / "part" / "checkpoint.pt").exists()
+    resumed = GoalRunner(_cfg(overrides + [f"resume={tmp_path / 'part'}"]), tmp_path / "part")
+    summary = resumed.train(resume=True)
+    for key in ("eval_return", "eval_success", "frames", "episodes", "rounds"):
+        assert summary[key] == full_summary[key], key
+    assert _rows(tmp_path / "part" / "metrics.csv") == _rows(tmp_path / "full" / "metrics.csv")
+    losses = [(lv.loss for lv in r.agent.levels) if hasattr(r.agent, "levels") else [r.agent.loss]
+              for r in (full, resumed)]
+    for la, lb in zip(*losses):
+        for (name, x), (_, y) in zip(la.state_dict().items(), lb.state_dict().items()):
+            assert torch.equal(x, y), name  # the same networks (and target networks), bit for bit
+
+
+def test_vacerl_hac_rounds_feed_the_subgoal_sampler(tmp_path):
+    runner = GoalRunner(_cfg(HAC + ROUNDS), tmp_path)
+    summary = runner.train()
+    rounds = list(csv.DictReader(open(tmp_path / "rounds.csv")))
+    assert summary["rounds"] == len(rounds) >= 2
+    assert [int(r["round"]) for r in rounds] == list(range(len(rounds)))
+    assert (tmp_path / "graphs" / f"round_{len(rounds) - 1}.json").exists()
+    sampler = runner.exploration.subgoal_sampler
+    assert sampler is runner.agent.subgoal_sampler
+    assert runner.exploration.graph is None or sampler.graph is runner.exploration.graph
+    assert sampler.fraction == 0.5
+
+
+def test_runs_with_the_same_seed_give_the_same_numbers(tmp_path):
+    a = GoalRunner(_cfg(HAC + ["exploration=none", "frames=300"]), tmp_path / "a").train()
+    b = GoalRunner(_cfg(HAC + ["exploration=none", "frames=300"]), tmp_path / "b").train()
+    assert {k: v for k, v in a.items() if k not in ("wall_s", "fps")} == \
+        {k: v for k, v in b.items() if k not in ("wall_s", "fps")}
+
+
+@pytest.mark.parametrize("overrides,match", [
+    (["task=FetchReach", "algo=ppo"], "algo=ppo does not run task 'FetchReach'; its tasks: FL-4x4"),
+    (["task=FL-4x4", "algo=hac"], "algo=hac does not run task 'FL-4x4'; its tasks: FetchReach"),
+    (["task=FetchReach", "algo=ddpg_her", "exploration=vacerl"], "algo=ddpg_her takes exploration=none, not 'vacerl'"),
+    (["task=FetchReach", "algo=hac", "exploration=rnd"], "algo=hac takes exploration=none | vacerl, not 'rnd'"),
+    (["task=FL-4x4", "schedule.unit=episodes"], "schedule.unit='episodes' counts HAC episodes"),
+])
+def test_wrong_combinations_are_refused_before_the_run_dir(tmp_path, overrides, match):
+    with pytest.raises(ValueError, match=match.replace("|", r"\|")):
+        run(_cfg(overrides), tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("overrides", [HAC + ["exploration=none", "frames=200"], DDPG + ["frames=200"]],
+                         ids=["hac", "ddpg_her"])
+def test_cli_goal_runs_write_the_run_dir(tmp_path, overrides):
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "vacerl_rl.train", *overrides, f"hydra.run.dir={out}"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["algo"] == overrides[1].split("=")[1] and s["frames"] >= 200 and s["episodes"] >= 2
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    assert list(rows[0])[:4] == ["frames", "episodes", "eval_return", "eval_success"]
+    assert int(rows[-1]["frames"]) == s["frames"] and int(rows[-1]["episodes"]) == s["episodes"]
