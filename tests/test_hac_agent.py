@@ -49,7 +49,7 @@ def _scripted_agent(test_rate: float) -> HACAgent:
     gs = GoalSpace([0], torch.tensor([-10.0]), torch.tensor([10.0]), threshold=0.1)
     agent = HACAgent(LineGoalEnv(), cfg, gs)
     subgoals = iter([torch.tensor([1.0]), torch.tensor([5.0])])
-    agent._choose = lambda i, obs, goal, deterministic: next(subgoals) if i == 1 else torch.tensor([0.5])
+    agent._draw = lambda i, obs, goal, deterministic: next(subgoals) if i == 1 else torch.tensor([0.5])
     return agent
 
 
@@ -64,6 +64,7 @@ def test_hindsight_action_and_goal_transitions():
     episode = agent.run_episode(train=True)
     assert episode["observation"].squeeze(-1).tolist() == [0.0, 0.5, 1.0, 1.5]
     assert bool(episode["next", "done"][-1]) and not bool(episode["next", "success"][-1])
+    assert [float(g) for g in agent.top_subgoals] == [1.0, 5.0]  # what the top level proposed, as logged
     # (state, action, goal, reward, terminated, next state)
     assert _rows(agent.levels[1]) == [
         (0.0, 1.0, 3.0, -1.0, False, 1.0),  # subgoal 1.0 reached: the action stays

@@ -45,16 +45,20 @@ log = logging.getLogger(__name__)
 class HACConfig:
     """HAC's settings (the ``algo=hac`` schema); sources in brackets.
 
+    The networks and the learning settings are the DDPG+HER baseline's (:class:`~vacerl_rl.algos.ddpg_her.DDPGHERConfig`,
+    rl-baselines3-zoo's FetchReach entry), as the paper sets them for every level; the hierarchy's
+    own settings are those of HAC's reference code.
+
     Attributes:
         name: the algorithm (``hac``).
         levels: levels of the hierarchy [the paper: three].
         horizon: ``H``, attempts per level [5: ``H^levels = 125`` covers the paper's 100-step Fetch
             episode; the reference uses 10 with episodes of ``H^(levels-1)`` times a small factor].
-        hidden: width of the actor and critic layers [reference: 64].
-        layers: hidden layers [reference: 3].
-        lr: Adam learning rate of actors and critics [reference: 1e-3].
-        gamma: discount [reference: 0.98].
-        batch_size: transitions per update [reference: 1024].
+        hidden: width of the actor and critic layers [DDPG+HER: 64; reference: 64].
+        layers: hidden layers [DDPG+HER: 2; reference: 3].
+        lr: Adam learning rate of actors and critics [DDPG+HER and reference: 1e-3].
+        gamma: discount [DDPG+HER: 0.95; reference: 0.98].
+        batch_size: transitions per update [DDPG+HER: 256; reference: 1024].
         updates: gradient steps per level after each episode [reference: 40].
         buffer_size: transitions kept per level [reference: a few hundred episodes' worth].
         random_prob: probability of a uniform random action or subgoal [reference: 0.2].
@@ -68,10 +72,10 @@ class HACConfig:
     levels: int = 3
     horizon: int = 5
     hidden: int = 64
-    layers: int = 3
+    layers: int = 2
     lr: float = 1e-3
-    gamma: float = 0.98
-    batch_size: int = 1024
+    gamma: float = 0.95
+    batch_size: int = 256
     updates: int = 40
     buffer_size: int = 200_000
     random_prob: float = 0.2
@@ -94,16 +98,20 @@ class HACConfig:
 
 class HACLevel:
     """One level: its actor and bounded critic, :class:`HACLoss`, two Adam optimisers and a replay
-    buffer of transitions (``observation``, ``desired_goal``, ``action`` and ``next``)."""
+    buffer of transitions (``observation``, ``desired_goal``, ``action`` and ``next``). ``subgoals``:
+    the level's actions are subgoals (an upper level)."""
 
-    def __init__(self, obs_dim: int, goal_dim: int, low: torch.Tensor, high: torch.Tensor, cfg: HACConfig) -> None:
+    def __init__(self, obs_dim: int, goal_dim: int, low: torch.Tensor, high: torch.Tensor, cfg: HACConfig,
+                 subgoals: bool = False) -> None:
         self.low, self.high = low.float(), high.float()
         self.half_range = (self.high - self.low) / 2
         #: running statistics of the observations and goals this level stores (shared by actor and critic)
         self.norms = [RunningNorm(obs_dim), RunningNorm(goal_dim)]
         self.actor = make_goal_actor(obs_dim, goal_dim, self.low, self.high, cfg.hidden, cfg.layers, norms=self.norms)
+        # an upper level's action is a subgoal: its critic whitens it with the goals' statistics
+        critic_norms = self.norms + [self.norms[1]] if subgoals else self.norms
         self.critic = make_goal_critic(obs_dim, goal_dim, int(low.numel()), cfg.hidden, cfg.layers,
-                                       horizon=cfg.horizon, norms=self.norms)
+                                       horizon=cfg.horizon, norms=critic_norms)
         self.loss = HACLoss(self.actor, self.critic, horizon=cfg.horizon, gamma=cfg.gamma)
         self.actor_optim = torch.optim.Adam(list(self.loss.actor_network_params.values(True, True)), lr=cfg.lr)
         self.critic_optim = torch.optim.Adam(list(self.loss.value_network_params.values(True, True)), lr=cfg.lr)
@@ -188,14 +196,21 @@ class HACAgent:
         spec = env.action_spec
         bounds = [(spec.space.low.float(), spec.space.high.float())]
         bounds += [(goal_space.low, goal_space.high)] * (cfg.levels - 1)
-        self.levels = [HACLevel(obs_dim, goal_dim, lo, hi, cfg) for lo, hi in bounds]
+        self.levels = [HACLevel(obs_dim, goal_dim, lo, hi, cfg, subgoals=i > 0) for i, (lo, hi) in enumerate(bounds)]
         self.frames = 0
+        self.top_subgoals: list[torch.Tensor] = []
 
     # ------------------------------------------------------------------ acting
     def _rand(self) -> float:
         return float(torch.rand((), generator=self.generator))
 
     def _choose(self, i: int, obs: torch.Tensor, goal: torch.Tensor, deterministic: bool) -> torch.Tensor:
+        a = self._draw(i, obs, goal, deterministic)
+        if i == len(self.levels) - 1 and i > 0:
+            self.top_subgoals.append(a.clone())
+        return a
+
+    def _draw(self, i: int, obs: torch.Tensor, goal: torch.Tensor, deterministic: bool) -> torch.Tensor:
         level = self.levels[i]
         if deterministic:
             return level.act(obs, goal)
@@ -234,6 +249,8 @@ class HACAgent:
         ``("next", "success")`` says whether the top goal was reached.
         """
         self._steps: list[TensorDictBase] = []
+        #: the subgoals the top level proposed in this episode (the paper's appendix figure)
+        self.top_subgoals: list[torch.Tensor] = []
         self._store: list[list[dict]] = [[] for _ in self.levels]
         self._env = env if env is not None else self.env
         self._td = self._env.reset()
@@ -314,8 +331,12 @@ class HACAgent:
     # ------------------------------------------------------------------ learning
     def update(self, frames: int = 0) -> dict[str, float]:
         """``updates`` gradient steps per level after an episode (of ``frames`` frames, not used:
-        HAC counts updates per episode); the mean losses per level."""
+        HAC counts updates per episode); the mean losses per level and the mean subgoal the top
+        level proposed in the episode."""
         stats: dict[str, float] = {}
+        if self.top_subgoals:
+            for axis, v in zip("xyz", torch.stack(self.top_subgoals).mean(0).tolist()):
+                stats[f"top_subgoal_{axis}"] = v
         for i, level in enumerate(self.levels):
             for k, v in level.update(self.cfg.updates, self.cfg.batch_size).items():
                 stats[f"level{i}/{k}"] = v
