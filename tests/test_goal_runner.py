@@ -11,6 +11,7 @@ import sys
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from torchrl.envs.utils import step_mdp
 
 from vacerl_rl.goal_runner import GoalRunner
 from vacerl_rl.train import CONF_DIR, run
@@ -53,17 +54,44 @@ def test_interrupted_goal_run_resumes_to_the_same_numbers(tmp_path, overrides):
             assert torch.equal(x, y), name  # the same networks (and target networks), bit for bit
 
 
-def test_vacerl_hac_rounds_feed_the_subgoal_sampler(tmp_path):
+def _reach_episode(env, scripted: bool, steps: int = 100):
+    """One FetchReach episode: scripted (the gripper moved straight to the goal) or random."""
+    td, out = env.reset(), []
+    for _ in range(steps):
+        if scripted:
+            move = ((td["desired_goal"] - td["achieved_goal"]) * 20).clamp(-1, 1)
+            td["action"] = torch.cat([move, torch.zeros(1)])
+        else:
+            td["action"] = env.action_spec.rand()
+        td = env.step(td)
+        out.append(td.select("observation", "action", ("next", "done"), ("next", "success")).clone())
+        if scripted and bool(td["next", "success"]):
+            break
+        td = step_mdp(td)
+    ep = torch.stack(out)
+    ep["next", "done"][-1] = True
+    ep["collector", "traj_ids"] = torch.zeros(ep.shape[0], dtype=torch.long)
+    return ep
+
+
+def test_vacerl_hac_round_feeds_the_subgoal_sampler(tmp_path):
     runner = GoalRunner(_cfg(HAC + ROUNDS), tmp_path)
-    summary = runner.train()
-    rounds = list(csv.DictReader(open(tmp_path / "rounds.csv")))
-    assert summary["rounds"] == len(rounds) >= 2
-    assert [int(r["round"]) for r in rounds] == list(range(len(rounds)))
-    assert (tmp_path / "graphs" / f"round_{len(rounds) - 1}.json").exists()
+    for k in range(6):
+        runner.exploration.observe(_reach_episode(runner.env, scripted=True))
+        runner.exploration.observe(_reach_episode(runner.env, scripted=False, steps=20))
+    info = runner.run_round()
+    graph = runner.exploration.graph
+    assert info["episodes"] == 6 and info["failures"] == 6 and graph.num_nodes >= 2
+    assert (tmp_path / "graphs" / "round_0.json").exists() and (tmp_path / "rounds.csv").exists()
     sampler = runner.exploration.subgoal_sampler
-    assert sampler is runner.agent.subgoal_sampler
-    assert runner.exploration.graph is None or sampler.graph is runner.exploration.graph
-    assert sampler.fraction == 0.5
+    assert sampler is runner.agent.subgoal_sampler and sampler.graph is graph and sampler.fraction == 0.5
+    # a node's subgoal is its observation's gripper position (FetchReach's achieved goal: observation[:3])
+    torch.testing.assert_close(sampler.subgoals(), graph.obs[:, :3].float())
+    probs = sampler.node_probs()
+    depth = graph.depth
+    assert float(probs[depth < 1].sum()) == 0.0  # the root and the nodes outside the tree are never drawn
+    if bool((depth >= 1).any()):
+        torch.testing.assert_close(probs.sum(), torch.tensor(1.0))
 
 
 def test_runs_with_the_same_seed_give_the_same_numbers(tmp_path):

@@ -18,6 +18,9 @@ from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, build_samples, edges_from_eta
 from vacerl_rl.causal.steps import SIM_MODES, greedy_group, match, obs_projection, similarity_matrix, step_vectors
 
+#: the smallest std a whitened dimension is divided by (a constant dimension stays near 0)
+WHITEN_MIN_STD = 1e-3
+
 __all__ = ["CausalDiscoveryConfig", "CausalDiscovery", "SCORES"]
 
 #: the Phase 1 scores that rank the candidate steps (docs/design.md, "Phase 1")
@@ -67,6 +70,12 @@ class CausalDiscoveryConfig:
             fixed random projection to ``encode_dim`` values (docs/design.md, "Steps"); the graph
             carries the encoding so the transforms match raw observations.
         encode_dim: size of that encoding.
+        whiten: standardise every dimension of the step vectors by the round's mean and std over
+            the real steps before ``is_sim`` (docs/design.md, "Steps"); ``None``: on for
+            ``step_cos``, off otherwise. Raw Fetch steps share a large offset (positions near 1 m
+            that differ by centimetres), so their raw cosines all exceed 0.9 and every step falls
+            into the goal step's group. The graph carries the statistics; its ``obs`` and
+            ``actions`` stay raw.
         action_names: labels of the discrete actions, for the graph drawings.
         score: what ranks the candidate steps: ``"attention"`` (the paper's ``D``),
             ``"support"`` (the share of successful episodes holding a similar step),
@@ -107,6 +116,7 @@ class CausalDiscoveryConfig:
     min_support: int = 2
     encode_above: int = 1024
     encode_dim: int = 128
+    whiten: Optional[bool] = None
     action_names: List[str] = field(default_factory=list)
     score: str = "support_contrast"
     attention_weight: float = 0.5
@@ -180,6 +190,7 @@ class CausalDiscovery(TensorDictModuleBase):
         self.last_info: dict = {}
         self._tf: StepTransformer | None = None
         self.proj: list = []  # the observation encoding of the last round (see encode_above)
+        self.whiten: list = []  # [mean, std] of the last round's step vectors when whitened
 
     # ------------------------------------------------------------------ helpers
     def _step_vectors(self, episodes: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
@@ -199,6 +210,12 @@ class CausalDiscovery(TensorDictModuleBase):
         self.proj = [obs_dim, self.cfg.encode_dim, 0] if obs_dim > self.cfg.encode_above else []
         proj = obs_projection(*self.proj) if self.proj else None
         steps = step_vectors(obs, episodes["action"], self.n_actions, proj)
+        self.whiten = []
+        if self.cfg.whiten or (self.cfg.whiten is None and self.cfg.mode == "step_cos"):
+            real = steps[mask]
+            mean, std = real.mean(0), real.std(0, unbiased=False).clamp_min(WHITEN_MIN_STD)
+            self.whiten = [mean, std]
+            steps = (steps - mean) / std
         return steps, mask
 
     def _support(self, cand: torch.Tensor, steps: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -346,11 +363,14 @@ class CausalDiscovery(TensorDictModuleBase):
             else:
                 n_obs = Dm - episodes["action"].shape[-1]
                 actions = node_steps[:, n_obs:]
+            raw = node_steps * self.whiten[1] + self.whiten[0] if self.whiten else node_steps
+            if self.n_actions is None:
+                actions = raw[:, n_obs:]
             self.graph = CausalGraph.from_nodes(
-                node_steps, node_steps[:, :n_obs], actions, node_scores, adjacency, cfg.mode, self.n_actions,
+                node_steps, raw[:, :n_obs], actions, node_scores, adjacency, cfg.mode, self.n_actions,
                 cfg.phi_sim, eta=learner.eta.clone(), obs_shape=list(episodes["observation"].shape[2:]),
                 action_names=cfg.action_names, attention_order=cfg.attention_order, proj=self.proj,
-                dictionary=dictionary,
+                dictionary=dictionary, whiten=torch.stack(self.whiten) if self.whiten else None,
             )
             info["phase3_s"] = time.perf_counter() - t0
         info["_scores"], info["_node"] = scores, node

@@ -36,6 +36,9 @@ class CausalGraph:
         action_names: optional labels of the discrete actions.
         proj: ``[obs_dim, proj_dim, proj_seed]`` of the observation encoding
             (:func:`~vacerl_rl.causal.steps.obs_projection`), ``[]`` when observations are raw.
+        whiten: ``[2, D]``: the mean and std that standardise a step vector before ``is_sim``
+            (``causal.whiten``), ``[0, D]`` when steps are compared as they are; ``steps`` are
+            whitened, ``obs`` and ``actions`` raw.
         dictionary_steps: ``[U, D]`` the dictionary D of Phase 1: every distinct non-goal step of
             the round's episodes, in descending attention score (the ATTENTION baseline rewards
             from it; not saved by :meth:`to_dict`, empty in a loaded graph).
@@ -63,13 +66,14 @@ class CausalGraph:
     obs_shape: list
     action_names: list
     proj: list
+    whiten: torch.Tensor
     dictionary_steps: torch.Tensor
     dictionary_scores: torch.Tensor
 
     @classmethod
     def from_nodes(cls, steps, obs, actions, scores, adjacency, mode, n_actions, phi_sim=0.9, eta=None,
                    obs_shape=None, action_names=None, attention_order=True, proj=None,
-                   dictionary=None) -> "CausalGraph":
+                   dictionary=None, whiten=None) -> "CausalGraph":
         """Builds a graph and its tree (root = node 0)."""
         from vacerl_rl.causal.tree import causal_tree
 
@@ -82,6 +86,7 @@ class CausalGraph:
             mode=mode, phi_sim=float(phi_sim), n_actions=int(n_actions or 0),
             obs_shape=[int(x) for x in (obs_shape or [obs.reshape(K, -1).shape[-1]])],
             action_names=list(action_names or []), proj=[int(x) for x in (proj or [])],
+            whiten=whiten.float() if whiten is not None else torch.zeros(0, steps.shape[-1]),
             dictionary_steps=d_steps.float(), dictionary_scores=d_scores.float(), batch_size=[],
         )
 
@@ -104,7 +109,17 @@ class CausalGraph:
         graph was learned on encoded observations)."""
         spec = self.proj_spec
         proj = obs_projection(*spec) if spec else None
-        return step_vectors(obs, action, self.n_actions or None, proj)
+        return self.whiten_steps(step_vectors(obs, action, self.n_actions or None, proj))
+
+    def raw_steps(self) -> torch.Tensor:
+        """``[K, D]``: the node step vectors before whitening (``steps`` itself without ``whiten``)."""
+        return self.steps * self.whiten[1] + self.whiten[0] if self.whiten.shape[0] else self.steps
+
+    def whiten_steps(self, steps: torch.Tensor) -> torch.Tensor:
+        """Step vectors standardised as the graph's ``steps`` are (unchanged without ``whiten``)."""
+        if self.whiten.shape[0] == 0:
+            return steps
+        return (steps - self.whiten[0]) / self.whiten[1]
 
     @property
     def proj_spec(self) -> list[int]:
@@ -139,7 +154,7 @@ class CausalGraph:
             "adjacency": self.adjacency.int().tolist(), "depth": self.depth.tolist(),
             "eta": self.eta.tolist(), "mode": self.mode, "phi_sim": self.phi_sim,
             "n_actions": int(self.n_actions), "obs_shape": [int(x) for x in self.obs_shape],
-            "action_names": list(self.action_names), "proj": self.proj_spec,
+            "action_names": list(self.action_names), "proj": self.proj_spec, "whiten": self.whiten.tolist(),
         }
 
     def to_json(self) -> str:
@@ -160,6 +175,7 @@ class CausalGraph:
             eta=torch.tensor(d["eta"], dtype=torch.float32).reshape(K, K), mode=d["mode"],
             phi_sim=float(d["phi_sim"]), n_actions=int(d["n_actions"]), obs_shape=list(d["obs_shape"]),
             action_names=list(d.get("action_names", [])), proj=list(d.get("proj", [])),
+            whiten=torch.tensor(d.get("whiten", []), dtype=torch.float32).reshape(-1, dim),
             dictionary_steps=torch.zeros(0, dim), dictionary_scores=torch.zeros(0), batch_size=[],
         )
 

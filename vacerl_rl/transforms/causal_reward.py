@@ -100,7 +100,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         counts = torch.zeros(graph.num_nodes, dtype=torch.long)
         paid = torch.zeros(self.paid.shape[0], graph.num_nodes, dtype=torch.bool)
         if self.graph is not None and self.graph.num_nodes and graph.num_nodes:
-            old = self.graph.match(graph.steps)
+            old = self.graph.match(self.graph.whiten_steps(graph.raw_steps()))  # in the old graph's space
             counts = torch.where(old >= 0, self.counts[old.clamp_min(0)], counts)
             if paid.numel():
                 paid = self.paid[:, old.clamp_min(0)] & (old >= 0)
@@ -111,6 +111,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         self._n_actions = int(graph.n_actions) or None
         self._index = NodeIndex(graph.steps, graph.mode, graph.phi_sim, self._n_actions)
         self._proj = obs_projection(*spec) if spec else None
+        self._whiten = graph.whiten.clone() if graph.whiten.shape[0] else None
         depth = graph.depth
         h = max(graph.height, 1)
         r0 = self.alpha * self.r_goal / h
@@ -134,7 +135,10 @@ class CausalRewardTransform(IntrinsicRewardTransform):
     def _match(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """The node of each step (-1: none), one tensor operation for the whole batch."""
         n = obs.shape[0]
-        return self._index.match(step_vectors(obs, action, self._n_actions, self._proj).reshape(n, -1))
+        steps = step_vectors(obs, action, self._n_actions, self._proj).reshape(n, -1)
+        if self._whiten is not None:
+            steps = (steps - self._whiten[0]) / self._whiten[1]
+        return self._index.match(steps)
 
     def _step_vector_np(self, obs: torch.Tensor, action: torch.Tensor) -> np.ndarray:
         """``step_vectors`` of one step, as a float32 numpy vector."""
@@ -142,10 +146,14 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         if self._proj is not None:
             o = o @ self._proj.numpy()
         if self._n_actions is None:
-            return np.concatenate([o, action.detach().cpu().numpy().ravel().astype(np.float32, copy=False)])
-        a = np.zeros(self._n_actions, dtype=np.float32)
-        a[max(int(action.item()), 0)] = 1.0
-        return np.concatenate([o, a])
+            v = np.concatenate([o, action.detach().cpu().numpy().ravel().astype(np.float32, copy=False)])
+        else:
+            a = np.zeros(self._n_actions, dtype=np.float32)
+            a[max(int(action.item()), 0)] = 1.0
+            v = np.concatenate([o, a])
+        if self._whiten is not None:
+            v = (v - self._whiten[0].numpy()) / self._whiten[1].numpy()
+        return v
 
     def _step_one(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         """``env.step`` of one unbatched env: the batch path's float32 arithmetic on numpy scalars and
