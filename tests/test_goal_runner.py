@@ -13,6 +13,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import step_mdp
 
+from vacerl_rl.config import to_objects
 from vacerl_rl.goal_runner import GoalRunner
 from vacerl_rl.train import CONF_DIR, run
 
@@ -126,3 +127,33 @@ def test_cli_goal_runs_write_the_run_dir(tmp_path, overrides):
     rows = list(csv.DictReader(open(out / "metrics.csv")))
     assert list(rows[0])[:4] == ["frames", "episodes", "eval_return", "eval_success"]
     assert int(rows[-1]["frames"]) == s["frames"] and int(rows[-1]["episodes"]) == s["episodes"]
+
+
+@pytest.mark.parametrize("preset,algo,method,rebuild", [
+    ("reach_ddpg_her", "ddpg_her", "none", None), ("reach_hac", "hac", "none", None),
+    ("reach_vacerl_hac", "hac", "vacerl", 2000), ("pick_and_place_ddpg_her", "ddpg_her", "none", None),
+    ("pick_and_place_hac", "hac", "none", None), ("pick_and_place_vacerl_hac", "hac", "vacerl", 10000)])
+def test_fetch_presets_hold_the_paper_settings(preset, algo, method, rebuild):
+    conf = to_objects(_cfg([f"experiment=fetch/{preset}"]))
+    assert (conf.algo.name, conf.exploration.name, conf.eval.episodes) == (algo, method, 50)
+    assert conf.task.id == ("FetchReach" if preset.startswith("reach") else "FetchPickAndPlace")
+    if rebuild is not None:  # H_s = T_s in episodes, M 20, phi_sim 0.9, phi_causal 0.6
+        assert (conf.schedule.unit, conf.schedule.head_frames, conf.schedule.rebuild_every) == ("episodes", rebuild, rebuild)
+        assert (conf.causal.M, conf.causal.phi_sim, conf.causal.phi_causal) == (20, 0.9, 0.6)
+        assert conf.exploration.subgoal_fraction == 0.5
+    if preset.startswith("pick"):
+        assert (conf.algo.hidden, conf.algo.layers, conf.algo.batch_size) == (512, 3, 2048)
+
+
+@pytest.mark.slow
+def test_ddpg_her_solves_fetch_reach(tmp_path):
+    s = run(_cfg(["experiment=fetch/reach_ddpg_her", "frames=8000", "eval.every=0", "seed=0",
+                  "logger.progress=false"]), tmp_path)
+    assert s["eval_success"] >= 0.9, s
+
+
+@pytest.mark.slow
+def test_hac_solves_fetch_reach(tmp_path):
+    s = run(_cfg(["experiment=fetch/reach_hac", "frames=15000", "eval.every=0", "seed=0",
+                  "logger.progress=false"]), tmp_path)
+    assert s["eval_success"] >= 0.9, s
