@@ -1,7 +1,7 @@
 """The Fetch learning curves: test success against training episodes for DDPG+HER, HAC and VACERL-HAC.
 
     python experiments/fetch_curves.py run --task reach --seeds 0 1 2 --jobs 2 frames=30000
-    python experiments/fetch_curves.py curves --task reach    # experiments/results/fetch_reach_curves.{md,png}
+    python experiments/fetch_curves.py curves --task reach    # results/fetch_reach_curves.{md,png}, fetch_reach_subgoals.png
 
 ``run`` is one Hydra multirun (joblib launcher) per method, from the presets
 ``conf/experiment/fetch/<task>_<method>.yaml`` (``vacerl_hac70`` is the VACERL-HAC preset at
@@ -66,12 +66,19 @@ def _first(rows: list[dict], level: float) -> str:
     return "never"
 
 
-def _subgoal_windows(run_dir: Path) -> list[str]:
-    """Mean (x, y, z) of the top level's proposed subgoals in WINDOWS windows of training episodes."""
+def _subgoal_series(run_dir: Path) -> list[list[float]]:
+    """Per training episode, the mean (x, y, z) of the subgoals the top level proposed ([] for DDPG+HER)."""
     scalars = run_dir / "logs" / "scalars"
     if not (scalars / "top_subgoal_x.csv").exists():
         return []
-    cols = [[float(r[1]) for r in csv.reader(open(scalars / f"top_subgoal_{a}.csv"))] for a in "xyz"]
+    return [[float(r[1]) for r in csv.reader(open(scalars / f"top_subgoal_{a}.csv"))] for a in "xyz"]
+
+
+def _subgoal_windows(run_dir: Path) -> list[str]:
+    """Mean (x, y, z) of the top level's proposed subgoals in WINDOWS windows of training episodes."""
+    cols = _subgoal_series(run_dir)
+    if not cols:
+        return []
     n = min(len(c) for c in cols)
     out = []
     for w in range(WINDOWS):
@@ -96,6 +103,7 @@ def curves(args) -> None:
              "| method | seed | frames | episodes | wall s | final success | episodes to 0.5 | episodes to 0.9 |",
              "|---|---|---|---|---|---|---|---|"]
     fig, ax = plt.subplots(figsize=(6, 4))
+    sfig, sax = plt.subplots(1, 3, figsize=(12, 3.5))
     subgoals = []
     for method in METHODS:
         runs = sorted(p.parent for p in sweep_dir(args.task, method).glob("*/metrics.csv"))
@@ -113,6 +121,15 @@ def curves(args) -> None:
                 per_seed[i].append((int(r["episodes"]), float(r["eval_success"])))
             for text in _subgoal_windows(d):
                 subgoals.append(f"| {method} | {s['seed']} | {text} |")
+            series = _subgoal_series(d)
+            if series and s["seed"] == min(json.loads((f / "summary.json").read_text())["seed"] for f in finished):
+                window = 25
+                for axis, (name, col) in enumerate(zip("xyz", series)):
+                    smooth = [sum(col[max(0, i - window + 1):i + 1]) / len(col[max(0, i - window + 1):i + 1])
+                              for i in range(len(col))]
+                    sax[axis].plot(range(1, len(col) + 1), smooth, label=method)
+                    sax[axis].set_title(f"top-level subgoal {name} (seed {s['seed']}, mean of {window} episodes)",
+                                        fontsize=8)
         points = [per_seed[i] for i in sorted(per_seed) if len(per_seed[i]) == len(finished)]
         x = [sum(e for e, _ in p) / len(p) for p in points]
         ys = [[v for _, v in p] for p in points]
@@ -128,6 +145,11 @@ def curves(args) -> None:
     fig.tight_layout()
     out = REPO / "experiments" / "results" / f"fetch_{args.task}_curves"
     fig.savefig(out.with_suffix(".png"), dpi=120)
+    for a in sax:
+        a.set_xlabel("training episodes")
+    sax[0].legend(fontsize=8)
+    sfig.tight_layout()
+    sfig.savefig(out.parent / f"fetch_{args.task}_subgoals.png", dpi=120)
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     log.info("%s\nwritten to %s.{md,png}", "\n".join(lines), out)
 
