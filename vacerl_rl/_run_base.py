@@ -9,11 +9,13 @@ DDPG+HER on the Fetch tasks) build on :class:`RunBase`.
 from __future__ import annotations
 
 import csv
+import json
 import logging
 import pickle
 import random
 import signal
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -68,7 +70,8 @@ class RunBase:
     """The parts of a run every loop shares: the checked config, the run directory, the loggers,
     ``metrics.csv``/``rounds.csv``, the exploration method's rounds and the interruption signal.
 
-    Subclasses set :attr:`exploration` and write their own ``train``.
+    Subclasses set :attr:`exploration`, ``frames`` and ``_t0`` (the loop's start), write
+    ``_record_eval`` and their own ``train``, and end it with :meth:`_finish`.
 
     Args:
         cfg: the composed config.
@@ -174,6 +177,24 @@ class RunBase:
 
         walk(0, 0)
         return "\n".join(lines)
+
+    def _finish(self, interrupted: bool, extra: dict) -> dict:
+        """The end of a loop: after an interruption, a note and ``{"interrupted": True, ...}``;
+        otherwise the final evaluation and ``summary.json`` (the common keys plus ``extra``)."""
+        conf = self.conf
+        wall = self.wall_before + time.perf_counter() - self._t0
+        fps = self.frames / max(wall, 1e-9)
+        if interrupted:
+            log.warning("stopped at %d of %d frames; continue with resume=%s", self.frames, conf.frames, self.run_dir)
+            return {"interrupted": True, "frames": self.frames, "run_dir": str(self.run_dir)}
+        last = self._record_eval(fps)
+        summary = {"eval_return": last["eval_return"], "eval_success": last["eval_success"], "frames": self.frames,
+                   "wall_s": wall, "fps": fps, "seed": conf.seed, "task": conf.task.id,
+                   "exploration": conf.exploration.name, "rounds": len(self.rounds), **extra}
+        if self.rounds:
+            summary["last_round"] = {k: self.rounds[-1].get(k) for k in ("nodes", "edges", "height")}
+        (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+        return summary
 
     def _install_signals(self) -> dict:
         """SIGINT/SIGTERM finish the current step of the loop, checkpoint and stop (main thread only)."""

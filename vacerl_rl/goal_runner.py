@@ -21,7 +21,6 @@ ends with the numbers an uninterrupted run gives.
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import os
 import time
@@ -224,19 +223,4 @@ class GoalRunner(RunBase):
         finally:
             self._restore_signals(old_handlers)
             self.agent.shutdown()
-        wall = self.wall_before + time.perf_counter() - self._t0
-        fps = self.frames / max(wall, 1e-9)
-        if interrupted:
-            log.warning("stopped at %d of %d frames; continue with resume=%s", self.frames, total, self.run_dir)
-            return {"interrupted": True, "frames": self.frames, "run_dir": str(self.run_dir)}
-        last = self._record_eval(fps)
-        summary = {
-            "eval_return": last["eval_return"], "eval_success": last["eval_success"],
-            "frames": self.frames, "episodes": self.episodes, "wall_s": wall, "fps": fps, "seed": conf.seed,
-            "task": conf.task.id, "algo": conf.algo.name, "exploration": conf.exploration.name,
-            "rounds": len(self.rounds), "noisy_tv": False,
-        }
-        if self.rounds:
-            summary["last_round"] = {k: self.rounds[-1].get(k) for k in ("nodes", "edges", "height")}
-        (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
-        return summary
+        return self._finish(interrupted, {"episodes": self.episodes, "algo": conf.algo.name, "noisy_tv": False})

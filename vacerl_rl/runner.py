@@ -21,7 +21,6 @@ states, so ``resume=<run dir>`` ends with the numbers an uninterrupted run gives
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import os
 import pickle
@@ -252,20 +251,5 @@ class Runner(RunBase):
             collector.shutdown()
             if bar is not None:
                 bar.close()
-        wall = self.wall_before + time.perf_counter() - self._t0
-        fps = self.frames / max(wall, 1e-9)
-        if interrupted:
-            log.warning("stopped at %d of %d frames; continue with resume=%s", self.frames, total, self.run_dir)
-            return {"interrupted": True, "frames": self.frames, "run_dir": str(self.run_dir)}
-        last = self._record_eval(fps)
-        summary = {
-            "eval_return": last["eval_return"], "eval_success": last["eval_success"],
-            "frames": self.frames, "wall_s": wall, "fps": fps, "seed": conf.seed,
-            "task": conf.task.id, "exploration": conf.exploration.name, "rounds": len(self.rounds),
-            "n_steps": self.ppo_cfg.n_steps, "num_envs": self.ppo_cfg.num_envs,
-            "noisy_tv": conf.task.noisy_tv,
-        }
-        if self.rounds:
-            summary["last_round"] = {k: self.rounds[-1].get(k) for k in ("nodes", "edges", "height")}
-        (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
-        return summary
+        return self._finish(interrupted, {"n_steps": self.ppo_cfg.n_steps, "num_envs": self.ppo_cfg.num_envs,
+                                          "algo": conf.algo.name, "noisy_tv": conf.task.noisy_tv})

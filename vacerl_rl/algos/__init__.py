@@ -2,11 +2,18 @@
 and DDPG+HER (torchrl's DDPGLoss and HERReplayBuffer) for the Fetch tasks."""
 
 from vacerl_rl.algos.ddpg_her import DDPGHERAgent, DDPGHERConfig
-from vacerl_rl.algos.goal_models import BoxTanh, ConcatMLP, RunningNorm, make_goal_actor, make_goal_critic
+from vacerl_rl.algos.goal_models import (
+           ActorCriticOptimizer,
+           BoxTanh,
+           ConcatMLP,
+           RunningNorm,
+           make_goal_actor,
+           make_goal_critic,
+)
 from vacerl_rl.algos.hac import BoundedQValue, HACLoss
 from vacerl_rl.algos.hac_agent import HACAgent, HACConfig, HACLevel
 from vacerl_rl.algos.ppo import ObsEncoder, PPOConfig, PPOUpdater, evaluate_policy, make_ppo_models
 
 __all__ = ["PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater", "evaluate_policy", "HACLoss", "BoundedQValue",
            "HACAgent", "HACConfig", "HACLevel", "DDPGHERAgent", "DDPGHERConfig", "RunningNorm", "BoxTanh",
-           "ConcatMLP", "make_goal_actor", "make_goal_critic"]
+           "ConcatMLP", "make_goal_actor", "make_goal_critic", "ActorCriticOptimizer"]

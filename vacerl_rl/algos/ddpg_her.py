@@ -16,7 +16,7 @@ from torchrl.objectives import DDPGLoss, SoftUpdate
 
 from vacerl_rl._checks import check
 from vacerl_rl._torchrl_private import collector_carrier, set_collector_carrier
-from vacerl_rl.algos.goal_models import make_goal_actor, make_goal_critic
+from vacerl_rl.algos.goal_models import ActorCriticOptimizer, make_goal_actor, make_goal_critic
 from vacerl_rl.data.her import make_her_buffer
 
 __all__ = ["DDPGHERConfig", "DDPGHERAgent"]
@@ -114,8 +114,7 @@ class DDPGHERAgent:
         self.loss = DDPGLoss(self.actor, self.critic, delay_actor=True, delay_value=True)
         self.loss.make_value_estimator(gamma=cfg.gamma)
         self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
-        self.actor_optim = torch.optim.Adam(list(self.loss.actor_network_params.values(True, True)), lr=cfg.lr)
-        self.critic_optim = torch.optim.Adam(list(self.loss.value_network_params.values(True, True)), lr=cfg.lr)
+        self.optim = ActorCriticOptimizer(self.loss, cfg.lr)
         self.buffer = make_her_buffer(reward_fn, cfg.buffer_size, cfg.batch_size, her_ratio=cfg.her_ratio)
         self.frames = 0
         self._owed = 0.0  # fractional gradient steps carried to the next batch
@@ -139,15 +138,9 @@ class DDPGHERAgent:
         self._owed -= steps
         la = lv = 0.0
         for _ in range(steps):
-            out = self.loss(self.buffer.sample())
-            self.critic_optim.zero_grad()
-            self.actor_optim.zero_grad()
-            # the actor's loss reads the critic with detached parameters: one backward, two steps
-            (out["loss_value"] + out["loss_actor"]).backward()
-            self.critic_optim.step()
-            self.actor_optim.step()
+            a, v = self.optim.step(self.buffer.sample())
             self.target_updater.step()
-            la, lv = la + out["loss_actor"].item(), lv + out["loss_value"].item()
+            la, lv = la + a, lv + v
         return {"loss_actor": la / steps, "loss_value": lv / steps} if steps else {}
 
     def evaluate(self, env: EnvBase, episodes: int) -> dict[str, float]:
@@ -164,15 +157,13 @@ class DDPGHERAgent:
         self.collector.shutdown()
 
     def state_dict(self) -> dict:
-        return {"loss": self.loss.state_dict(), "actor_optim": self.actor_optim.state_dict(),
-                "critic_optim": self.critic_optim.state_dict(), "buffer": self.buffer.state_dict(),
+        return {"loss": self.loss.state_dict(), "optim": self.optim.state_dict(), "buffer": self.buffer.state_dict(),
                 "frames": self.frames, "owed": self._owed, "collector": self.collector.state_dict(),
                 "carrier": collector_carrier(self.collector).clone()}
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
-        self.actor_optim.load_state_dict(state["actor_optim"])
-        self.critic_optim.load_state_dict(state["critic_optim"])
+        self.optim.load_state_dict(state["optim"])
         if state["buffer"]["_storage"].get("initialized", False):
             self.buffer.load_state_dict(state["buffer"])
         self.frames, self._owed = int(state["frames"]), float(state["owed"])

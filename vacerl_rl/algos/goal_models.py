@@ -8,10 +8,11 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.modules import MLP, ValueOperator
+from torchrl.objectives.common import LossModule
 
 from vacerl_rl.algos.hac import BoundedQValue
 
-__all__ = ["RunningNorm", "BoxTanh", "ConcatMLP", "make_goal_actor", "make_goal_critic"]
+__all__ = ["RunningNorm", "BoxTanh", "ConcatMLP", "make_goal_actor", "make_goal_critic", "ActorCriticOptimizer"]
 
 
 class RunningNorm(nn.Module):
@@ -101,3 +102,47 @@ def make_goal_critic(obs_dim: int, goal_dim: int, act_dim: int, hidden: int, lay
     if horizon is not None:
         net = BoundedQValue(net, horizon, concat=False)
     return ValueOperator(net, in_keys=["observation", "desired_goal", "action"])
+
+
+class ActorCriticOptimizer:
+    """Adam on a loss module's actor and critic parameters, and one update on a batch: one backward
+    pass through both losses (the actor's loss reads the critic with detached parameters, so each
+    optimiser sees only its own loss's gradients), then both steps.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from vacerl_rl.algos.hac import HACLoss
+        >>> lo, hi = -torch.ones(2), torch.ones(2)
+        >>> loss = HACLoss(make_goal_actor(3, 1, lo, hi, 8, 1), make_goal_critic(3, 1, 2, 8, 1, horizon=5),
+        ...                horizon=5, gamma=0.9)
+        >>> opt = ActorCriticOptimizer(loss, lr=1e-3)
+        >>> batch = TensorDict({"observation": torch.randn(4, 3), "desired_goal": torch.randn(4, 1),
+        ...     "action": torch.rand(4, 2), "next": {"observation": torch.randn(4, 3), "desired_goal": torch.randn(4, 1),
+        ...     "reward": -torch.ones(4, 1), "done": torch.zeros(4, 1, dtype=torch.bool),
+        ...     "terminated": torch.zeros(4, 1, dtype=torch.bool)}}, [4])
+        >>> loss_actor, loss_value = opt.step(batch)
+        >>> loss_value > 0
+        True
+    """
+
+    def __init__(self, loss: LossModule, lr: float) -> None:
+        self.loss = loss
+        self.actor = torch.optim.Adam(list(loss.actor_network_params.values(True, True)), lr=lr)
+        self.critic = torch.optim.Adam(list(loss.value_network_params.values(True, True)), lr=lr)
+
+    def step(self, batch) -> tuple[float, float]:
+        """One update; returns ``(loss_actor, loss_value)``."""
+        out = self.loss(batch)
+        self.critic.zero_grad()
+        self.actor.zero_grad()
+        (out["loss_value"] + out["loss_actor"]).backward()
+        self.critic.step()
+        self.actor.step()
+        return out["loss_actor"].item(), out["loss_value"].item()
+
+    def state_dict(self) -> dict:
+        return {"actor": self.actor.state_dict(), "critic": self.critic.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])

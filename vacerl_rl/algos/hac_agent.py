@@ -31,7 +31,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import step_mdp
 
 from vacerl_rl._checks import check
-from vacerl_rl.algos.goal_models import RunningNorm, make_goal_actor, make_goal_critic
+from vacerl_rl.algos.goal_models import ActorCriticOptimizer, RunningNorm, make_goal_actor, make_goal_critic
 from vacerl_rl.algos.hac import HACLoss
 from vacerl_rl.envs.goal_space import GoalSpace
 from vacerl_rl.transforms.causal_subgoal import CausalSubgoalSampler
@@ -113,8 +113,7 @@ class HACLevel:
         self.critic = make_goal_critic(obs_dim, goal_dim, int(low.numel()), cfg.hidden, cfg.layers,
                                        horizon=cfg.horizon, norms=critic_norms)
         self.loss = HACLoss(self.actor, self.critic, horizon=cfg.horizon, gamma=cfg.gamma)
-        self.actor_optim = torch.optim.Adam(list(self.loss.actor_network_params.values(True, True)), lr=cfg.lr)
-        self.critic_optim = torch.optim.Adam(list(self.loss.value_network_params.values(True, True)), lr=cfg.lr)
+        self.optim = ActorCriticOptimizer(self.loss, cfg.lr)
         self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(),
                                              batch_size=cfg.batch_size)
 
@@ -136,25 +135,16 @@ class HACLevel:
             return {}
         la = lv = 0.0
         for _ in range(steps):
-            batch = self.buffer.sample(min(batch_size, n))
-            out = self.loss(batch)
-            self.critic_optim.zero_grad()
-            self.actor_optim.zero_grad()
-            # the actor's loss reads the critic with detached parameters: one backward, two steps
-            (out["loss_value"] + out["loss_actor"]).backward()
-            self.critic_optim.step()
-            self.actor_optim.step()
-            la, lv = la + out["loss_actor"].item(), lv + out["loss_value"].item()
+            a, v = self.optim.step(self.buffer.sample(min(batch_size, n)))
+            la, lv = la + a, lv + v
         return {"loss_actor": la / steps, "loss_value": lv / steps}
 
     def state_dict(self) -> dict:
-        return {"loss": self.loss.state_dict(), "actor_optim": self.actor_optim.state_dict(),
-                "critic_optim": self.critic_optim.state_dict(), "buffer": self.buffer.state_dict()}
+        return {"loss": self.loss.state_dict(), "optim": self.optim.state_dict(), "buffer": self.buffer.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
-        self.actor_optim.load_state_dict(state["actor_optim"])
-        self.critic_optim.load_state_dict(state["critic_optim"])
+        self.optim.load_state_dict(state["optim"])
         if state["buffer"]["_storage"].get("initialized", False):
             self.buffer.load_state_dict(state["buffer"])
 
