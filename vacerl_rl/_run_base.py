@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import os
 import pickle
 import random
 import signal
@@ -20,19 +21,22 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import TransformedEnv
 from torchrl.record.loggers.csv import CSVLogger
 
 from vacerl_rl._torchrl_private import gym_env
 from vacerl_rl.config import TrainConfig, to_objects
 
-__all__ = ["RunBase", "EVAL_SEED_OFFSET", "ROUND_FIELDS"]
+__all__ = ["RunBase", "EVAL_SEED_OFFSET", "ROUND_FIELDS", "CHECKPOINT", "CHECKPOINT_FORMAT"]
 
 log = logging.getLogger(__name__)
 
 #: evaluation envs are seeded at ``seed + EVAL_SEED_OFFSET``, training envs at ``seed + i``
 EVAL_SEED_OFFSET = 1_000_003
+CHECKPOINT = "checkpoint.pt"
+#: the layout of ``checkpoint.pt``; a checkpoint of another layout is refused with a message
+CHECKPOINT_FORMAT = 2
 #: the columns of ``rounds.csv``
 ROUND_FIELDS = ["round", "frames", "episodes", "nodes", "edges", "height", "tree_nodes", "discovery_s",
                 "phase1_s", "phase2_s", "phase3_s", "reward_factor"]
@@ -177,6 +181,44 @@ class RunBase:
 
         walk(0, 0)
         return "\n".join(lines)
+
+    def _components(self) -> dict:
+        """Everything with a ``state_dict``: a checkpoint is a loop over these."""
+        raise NotImplementedError
+
+    def _write_checkpoint(self, loop: dict, extra: dict) -> Path:
+        """Writes ``checkpoint.pt`` atomically (a crash while saving keeps the previous one): the
+        config, the loop's counters (``loop``, with the metrics and rounds), every component's state,
+        the RNG states and ``extra`` (the loop's own: collector, envs)."""
+        state = {
+            "format": CHECKPOINT_FORMAT,
+            "cfg": OmegaConf.to_container(self.cfg, resolve=True),
+            "loop": {"metrics": self.metrics, "rounds": self.rounds, **loop},
+            "wall_s": self.wall_before + (time.perf_counter() - self._t0),
+            "components": {name: c.state_dict() for name, c in self._components().items()},
+            "rng": self._rng_state(),
+            **extra,
+        }
+        path = self.run_dir / CHECKPOINT
+        tmp = path.with_suffix(".tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, path)
+        log.info("checkpoint at %d frames: %s", self.frames, path)
+        return path
+
+    def _read_checkpoint(self) -> dict:
+        """Reads ``checkpoint.pt`` (refusing another layout) and restores the loop's counters and
+        every component; returns the state for the loop's own parts."""
+        state = torch.load(self.run_dir / CHECKPOINT, weights_only=False)
+        if state.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"{self.run_dir / CHECKPOINT} has checkpoint format {state.get('format', 1)}, this "
+                             f"version reads format {CHECKPOINT_FORMAT}; start a new run")
+        for key, value in state["loop"].items():
+            setattr(self, key, value)
+        self.wall_before = state["wall_s"]
+        for name, c in self._components().items():
+            c.load_state_dict(state["components"][name])
+        return state
 
     def _finish(self, interrupted: bool, extra: dict) -> dict:
         """The end of a loop: after an interruption, a note and ``{"interrupted": True, ...}``;

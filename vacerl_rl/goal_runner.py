@@ -22,13 +22,12 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import os
 import time
 from pathlib import Path
 from typing import Any, Callable
 
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 
@@ -40,7 +39,7 @@ from vacerl_rl.data.her import compute_reward_fn
 from vacerl_rl.envs import TASKS, make_env
 from vacerl_rl.envs.goal_space import GoalSpace, fetch_env_state, fetch_goal_space, load_fetch_env_state
 from vacerl_rl.exploration import ExplorationMethod, RunContext, make_exploration
-from vacerl_rl.runner import CHECKPOINT, CHECKPOINT_FORMAT, check_task
+from vacerl_rl.runner import check_task
 
 __all__ = ["GoalRunner", "AGENTS"]
 
@@ -140,38 +139,16 @@ class GoalRunner(RunBase):
         return {"agent": self.agent, "exploration": self.exploration}
 
     def save_checkpoint(self) -> Path:
-        """Writes ``checkpoint.pt`` atomically, between two episodes."""
-        state = {
-            "format": CHECKPOINT_FORMAT,
-            "cfg": OmegaConf.to_container(self.cfg, resolve=True),
-            "loop": {"frames": self.frames, "episodes": self.episodes, "metrics": self.metrics,
-                     "rounds": self.rounds, "train_success_episodes": self.train_success_episodes,
-                     "next_round": self.next_round, "next_eval": self.next_eval,
-                     "next_checkpoint": self.next_checkpoint},
-            "wall_s": self.wall_before + (time.perf_counter() - self._t0),
-            "components": {name: c.state_dict() for name, c in self._components().items()},
-            "train_env": fetch_env_state(self.env), "eval_env": fetch_env_state(self.eval_env),
-            "rng": self._rng_state(),
-        }
-        path = self.run_dir / CHECKPOINT
-        tmp = path.with_suffix(".tmp")
-        torch.save(state, tmp)
-        os.replace(tmp, path)
-        log.info("checkpoint at %d episodes, %d frames: %s", self.episodes, self.frames, path)
-        return path
+        """Writes ``checkpoint.pt`` between two episodes, with both envs' states."""
+        return self._write_checkpoint(
+            {"frames": self.frames, "episodes": self.episodes, "train_success_episodes": self.train_success_episodes,
+             "next_round": self.next_round, "next_eval": self.next_eval, "next_checkpoint": self.next_checkpoint},
+            {"train_env": fetch_env_state(self.env), "eval_env": fetch_env_state(self.eval_env)})
 
     def load_checkpoint(self) -> None:
-        state = torch.load(self.run_dir / CHECKPOINT, weights_only=False)
-        if state.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{self.run_dir / CHECKPOINT} has checkpoint format {state.get('format', 1)}, this "
-                             f"version reads format {CHECKPOINT_FORMAT}; start a new run")
-        for key, value in state["loop"].items():
-            setattr(self, key, value)
-        self.wall_before = state["wall_s"]
+        state = self._read_checkpoint()
         load_fetch_env_state(self.env, state["train_env"])
         load_fetch_env_state(self.eval_env, state["eval_env"])
-        for name, c in self._components().items():
-            c.load_state_dict(state["components"][name])
         self._set_rng_state(state["rng"])
         log.info("resumed %s at %d episodes, %d frames", self.run_dir, self.episodes, self.frames)
 

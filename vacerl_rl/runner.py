@@ -22,17 +22,15 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import os
 import pickle
 import time
 from pathlib import Path
 
-import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
-from vacerl_rl._run_base import EVAL_SEED_OFFSET, Interrupted, RunBase, pickle_env
+from vacerl_rl._run_base import CHECKPOINT, CHECKPOINT_FORMAT, EVAL_SEED_OFFSET, Interrupted, RunBase, pickle_env
 from vacerl_rl._torchrl_private import collector_carrier, set_collector_carrier, set_gym_env
 from vacerl_rl.algos.ppo import PPOUpdater, evaluate_policy, make_ppo_models
 from vacerl_rl.envs import TASKS, make_env
@@ -50,9 +48,6 @@ ACTION_NAMES = {
 }
 
 _METRIC_FIELDS = ["frames", "eval_return", "eval_success", "fps", "train_success_episodes"]
-CHECKPOINT = "checkpoint.pt"
-#: the layout of ``checkpoint.pt``; a checkpoint of another layout is refused with a message
-CHECKPOINT_FORMAT = 2
 
 
 def check_task(cfg: DictConfig, discrete: bool) -> None:
@@ -149,36 +144,16 @@ class Runner(RunBase):
         return {"actor": self.actor, "critic": self.critic, "ppo": self.updater, "exploration": self.exploration}
 
     def save_checkpoint(self, collector: Collector) -> Path:
-        """Writes ``checkpoint.pt`` atomically (a crash while saving keeps the previous one)."""
-        state = {
-            "format": CHECKPOINT_FORMAT,
-            "cfg": OmegaConf.to_container(self.cfg, resolve=True),
-            "loop": {"frames": self.frames, "metrics": self.metrics, "rounds": self.rounds,
-                     "train_success_episodes": self.train_success_episodes, "next_round": self.next_round,
-                     "next_eval": self.next_eval, "next_checkpoint": self.next_checkpoint},
-            "wall_s": self.wall_before + (time.perf_counter() - self._t0),
-            "components": {name: c.state_dict() for name, c in self._components().items()},
-            "collector": collector.state_dict(), "carrier": collector_carrier(collector).clone(),
-            "train_env": pickle_env(self.env), "eval_env": pickle_env(self.eval_env),
-            "rng": self._rng_state(),
-        }
-        path = self.run_dir / CHECKPOINT
-        tmp = path.with_suffix(".tmp")
-        torch.save(state, tmp)
-        os.replace(tmp, path)
-        log.info("checkpoint at %d frames: %s", self.frames, path)
-        return path
+        """Writes ``checkpoint.pt``: the components, the collector's state and carried tensordict,
+        the gym envs (pickled)."""
+        return self._write_checkpoint(
+            {"frames": self.frames, "train_success_episodes": self.train_success_episodes,
+             "next_round": self.next_round, "next_eval": self.next_eval, "next_checkpoint": self.next_checkpoint},
+            {"collector": collector.state_dict(), "carrier": collector_carrier(collector).clone(),
+             "train_env": pickle_env(self.env), "eval_env": pickle_env(self.eval_env)})
 
     def load_checkpoint(self, collector: Collector) -> None:
-        state = torch.load(self.run_dir / CHECKPOINT, weights_only=False)
-        if state.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{self.run_dir / CHECKPOINT} has checkpoint format {state.get('format', 1)}, this "
-                             f"version reads format {CHECKPOINT_FORMAT}; start a new run")
-        for key, value in state["loop"].items():
-            setattr(self, key, value)
-        self.wall_before = state["wall_s"]
-        for name, c in self._components().items():
-            c.load_state_dict(state["components"][name])
+        state = self._read_checkpoint()
         for env, blob in ((self.env, state["train_env"]), (self.eval_env, state["eval_env"])):
             if blob is not None:
                 set_gym_env(env, pickle.loads(blob))
