@@ -118,7 +118,8 @@ class DDPGHERAgent:
         self.buffer = make_her_buffer(reward_fn, cfg.buffer_size, cfg.batch_size, her_ratio=cfg.her_ratio)
         self.frames = 0
         self._owed = 0.0  # fractional gradient steps carried to the next batch
-        self.collector = Collector(env, self.policy, frames_per_batch=int(episode_steps), total_frames=-1,
+        self.episode_steps = int(episode_steps)
+        self.collector = Collector(env, self.policy, frames_per_batch=self.episode_steps, total_frames=-1,
                                    init_random_frames=cfg.learning_starts or None)
         self._batches = iter(self.collector)
 
@@ -148,7 +149,7 @@ class DDPGHERAgent:
         wins = ret = 0.0
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             for _ in range(episodes):
-                td = env.rollout(self.collector.frames_per_batch, self.actor, break_when_any_done=True)
+                td = env.rollout(self.episode_steps, self.actor, break_when_any_done=True)
                 wins += float(td["next", "success"][-1])
                 ret += float(td["next", "reward"].sum())
         return {"eval_success": wins / episodes, "eval_return": ret / episodes}

@@ -5,8 +5,10 @@ goal *before* the step: the relabelled goal is the transition's own starting poi
 probability 1/(steps left in the episode), and the episode's final achieved goal is never drawn. Reading it from
 ``("next", "achieved_goal")`` gives offsets 1..T as stable-baselines3 and baselines do
 (``tests/test_her.py`` pins both). The buffer relabels the reward, not ``terminated``:
-:class:`SuccessTerminates`, applied to a sample, sets it where a level's semantics need it (HAC: a
-reached goal has discount 0; DDPG+HER on Fetch keeps the time-limit semantics and does not use it).
+:class:`SuccessTerminates`, applied to a sample, sets it where a learner built on this buffer needs
+a reached goal to end the bootstrap (a HAC-style level; :class:`~vacerl_rl.algos.HACAgent` writes
+its own relabelled transitions with ``terminated`` and does not use the buffer). DDPG+HER on Fetch
+keeps the time-limit semantics and does not use it.
 """
 
 from __future__ import annotations
@@ -63,7 +65,7 @@ def make_her_buffer(reward_fn: Callable[[TensorDictBase], torch.Tensor], capacit
 
 class SuccessTerminates(Transform):
     """Sets ``("next", "terminated")`` where the (relabelled) reward equals ``success_reward``: for a
-    HAC level a reached goal ends the value's bootstrap (discount 0).
+    goal-conditioned learner whose reached goals end the value's bootstrap (discount 0).
 
     Apply it to a sample (``SuccessTerminates()(rb.sample())``): a transform appended to a
     ``HERReplayBuffer`` runs before the relabelling and would see the stored rewards.

@@ -112,6 +112,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         self._index = NodeIndex(graph.steps, graph.mode, graph.phi_sim, self._n_actions)
         self._proj = obs_projection(*spec) if spec else None
         self._whiten = graph.whiten.clone() if graph.whiten.shape[0] else None
+        self._whiten_np = self._whiten.numpy() if self._whiten is not None else None  # the one-env path
         depth = graph.depth
         h = max(graph.height, 1)
         r0 = self.alpha * self.r_goal / h
@@ -152,7 +153,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
             a[max(int(action.item()), 0)] = 1.0
             v = np.concatenate([o, a])
         if self._whiten is not None:
-            v = (v - self._whiten[0].numpy()) / self._whiten[1].numpy()
+            v = (v - self._whiten_np[0]) / self._whiten_np[1]
         return v
 
     def _step_one(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
