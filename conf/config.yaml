@@ -1,10 +1,11 @@
-# vacerl-train: the main job is VACERL on FL-4x4 at the paper's budget (5k frames, H_s 2k, T_s 2k, M 8).
+# vacerl-train: the main job is VACERL on FL-4x4 with short PPO rollouts (algo=ppo_small), 10k frames,
+# H_s 2k, T_s 4k, M 8 (docs/design.md, "The main job"); the paper's setting is experiment=table1/fl4x4.
 # Every group's schema and defaults are the dataclasses of vacerl_rl/config.py; files here hold only
 # what differs from them.
 defaults:
   - base_config
   - task: FL-4x4
-  - algo: ppo
+  - algo: ppo_small
   - exploration: vacerl
   - causal: default
   - schedule: default
@@ -12,6 +13,10 @@ defaults:
   - _self_
   - experiment: null   # e.g. experiment=table1/fl4x4 (conf/experiment/)
   - override hydra/job_logging: default
+
+frames: 10000
+schedule:
+  rebuild_every: 4000
 
 hydra:
   run:  # resume=<run dir> continues in that directory

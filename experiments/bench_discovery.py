@@ -12,6 +12,14 @@ buffer shaped like a late MG-2 round: 500 successful episodes of 24 to 498 steps
 (median about 110; the buffer of an MG-2 Noisy-TV run near 1.0M frames had median 103, 10% above 306):
 
     python experiments/bench_discovery.py --phase1-buckets --epochs 2 --reps 2
+
+``--case mg1`` / ``--case mg2``: late buffers of the real tasks, 500 successful episodes of the
+scripted solver after a random walk of up to 250 (MG-1) or 470 (MG-2) turns and forward moves
+(lengths up to about 270 and 500 steps), and the 100 failed episodes of a random policy that the
+failure store holds, at the task's M (20, 70); the round's graph is printed as a digest, so a
+faster path can be checked to leave it unchanged:
+
+    python experiments/bench_discovery.py --case mg1
 """
 
 from __future__ import annotations
@@ -51,6 +59,37 @@ def buffer(case: str):
     return TensorDict({"observation": obs, "action": act, "mask": mask}, batch_size=[E, L]), 7, "obs_cos", 70
 
 
+#: case: (task, M, detour, successes, failures)
+LATE = {"mg1": ("MG-1", 20, 250, 500, 100), "mg2": ("MG-2", 70, 470, 500, 100)}
+
+
+def late_buffer(case: str):
+    """A late buffer of MG-1 or MG-2 (see the module docstring) as one padded TensorDict."""
+    from vacerl_rl.envs.scripted import random_episodes, scripted_episodes
+
+    task, M, detour, n_succ, n_fail = LATE[case]
+    succ = scripted_episodes(task, list(range(n_succ)), detour=detour)
+    succ["success"] = torch.ones(succ.batch_size, dtype=torch.bool)
+    fail = random_episodes(task, list(range(10_000, 10_000 + n_fail)))
+    L = max(succ.batch_size[1], fail.batch_size[1])
+
+    def pad(td):
+        return td.apply(lambda x: torch.cat([x, x.new_zeros(x.shape[0], L - x.shape[1], *x.shape[2:])], 1),
+                        batch_size=[td.batch_size[0], L])
+
+    return torch.cat([pad(succ), pad(fail)], 0), M
+
+
+def graph_digest(graph) -> str:
+    """A short hash of the graph's nodes, edges and tree."""
+    import hashlib
+
+    h = hashlib.sha1()
+    for t in (graph.steps, graph.adjacency, graph.depth):
+        h.update(t.contiguous().numpy().tobytes())
+    return h.hexdigest()[:12]
+
+
 def late_mg2_buffer(E: int = 500, L: int = 498):
     """(c): ``E`` episodes of MiniGrid-like steps, lengths log-uniform in [24, L]."""
     g = torch.Generator().manual_seed(0)
@@ -83,7 +122,7 @@ def phase1_buckets(epochs: int, reps: int) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("--case", choices=["a", "b"], default="a")
+    p.add_argument("--case", choices=["a", "b", *LATE], default="a")
     p.add_argument("--T", type=int, default=10)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--phase1-buckets", action="store_true", help="Phase 1 alone on case (c), buckets against none")
@@ -95,7 +134,16 @@ def main() -> None:
     if args.phase1_buckets:
         phase1_buckets(args.epochs, args.reps)
         return
-    eps, n_actions, mode, M = buffer(args.case)
+    if args.case in LATE:
+        t0 = time.perf_counter()
+        eps, M = late_buffer(args.case)
+        n_actions, mode = 6, "obs_cos"
+        lengths = eps["mask"].sum(-1).float()
+        log.info("case %s: %d episodes (%d failed), %.0f-%.0f steps (median %.0f), made in %.0fs", args.case,
+                 eps.batch_size[0], int((~eps["success"][:, 0]).sum()), lengths.min(), lengths.max(),
+                 lengths.median(), time.perf_counter() - t0)
+    else:
+        eps, n_actions, mode, M = buffer(args.case)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600), n_actions, seed=0)
     t0 = time.perf_counter()
     cd(eps)
@@ -106,6 +154,7 @@ def main() -> None:
              "peak RSS %.0f MiB  nodes %d edges %d height %d", args.case, args.T, info["phase1_s"],
              info["phase2_s"], info["phase3_s"], wall, info["scm_samples"], info["scm_raw_samples"], peak,
              info["nodes"], info["edges"], info["height"])
+    log.info("graph digest %s", graph_digest(cd.graph))
 
 
 if __name__ == "__main__":

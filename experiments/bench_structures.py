@@ -3,6 +3,8 @@
     python experiments/bench_structures.py                       # every structure and score, 10 seeds
     python experiments/bench_structures.py --ranking-only        # Phase 1's node sets only (fast)
     python experiments/bench_structures.py --scores contrast --structures chain5 fork --seeds 0 1 2
+    python experiments/bench_structures.py --scores attention --attention-order true --min-precedence none \
+        --score-order-tol none --min-contrast none --reduce-shortcuts false     # the paper's stage (causal=paper)
 
 Each set has 40 successful episodes and 40 failed ones (a causal step missing, or the causal steps
 out of order, and no goal step), every episode padded with 3-8 of 30 kinds of irrelevant steps
@@ -11,7 +13,10 @@ many seeds every causal step is a node (M = causal steps + 3, the root included)
 causal steps that are nodes, the share of true edges learned among those whose ends are both nodes,
 spurious edges per graph, in how many seeds a non-causal node (the distractor, where there is one)
 is in the tree, the share of causal steps at their true depth, whether a Noisy-TV step became a node,
-and seconds per round. ``--out`` writes the Markdown table.
+and seconds per round. ``--attention-order``, ``--min-precedence``, ``--score-order-tol``,
+``--min-contrast``, ``--min-contrast-z``, ``--reduce-shortcuts`` and ``--scm-failures`` set Phase 2
+and Phase 3's rules (``none`` turns a threshold off; unset: the config's default). ``--out`` writes
+the Markdown table.
 """
 
 from __future__ import annotations
@@ -80,8 +85,8 @@ STRUCTURES = {
 }
 
 
-def one_round(st: Structure, score: str, seed: int, ranking_only: bool, attention_order: bool = True,
-              contrast_weight: float = 0.5) -> dict:
+def one_round(st: Structure, score: str, seed: int, ranking_only: bool, contrast_weight: float = 0.5,
+              **extra) -> dict:
     routes = st.routes if len(st.routes) > 1 else None
     eps = synthetic_episodes(st.routes[0], G, 40, obs_dim=OBS_DIM, n_actions=N_ACTIONS, distractor=st.distractor,
                              distractor_prob=0.9 if st.distractor else 0.0, noisy_tv=st.noisy_tv, seed=seed,
@@ -91,7 +96,7 @@ def one_round(st: Structure, score: str, seed: int, ranking_only: bool, attentio
     schedule = dict(T=1, F_s=1, Q_s=1) if ranking_only else dict(T=5, F_s=300, Q_s=300)
     mode = "obs_cos" if st.jitter else "exact"
     cfg = CausalDiscoveryConfig(M=M, mode=mode, phi_sim=0.9, phi_causal=0.7, score=score,
-                                attention_order=attention_order, contrast_weight=contrast_weight, **schedule)
+                                contrast_weight=contrast_weight, **schedule, **extra)
     cd = CausalDiscovery(cfg, n_actions=N_ACTIONS, seed=seed)
     t0 = time.perf_counter()
     with warnings.catch_warnings():
@@ -125,6 +130,21 @@ def one_round(st: Structure, score: str, seed: int, ranking_only: bool, attentio
             "tv_node": tv_node, "seconds": seconds}
 
 
+#: the Phase 2 / Phase 3 rules a run can set (``--attention-order false`` ...), with their types
+RULES = {"attention_order": bool, "scm_failures": bool, "reduce_shortcuts": bool, "min_contrast": float,
+         "min_contrast_z": float, "score_order_tol": float, "min_precedence": float}
+
+
+def parse(value: str, kind: type):
+    if value.lower() == "none":
+        return None
+    if kind is bool:
+        if value.lower() not in ("true", "false"):
+            raise SystemExit(f"expected true or false, got {value!r}")
+        return value.lower() == "true"
+    return kind(value)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--structures", nargs="+", default=list(STRUCTURES), choices=list(STRUCTURES))
@@ -132,19 +152,22 @@ def main() -> None:
     p.add_argument("--seeds", nargs="+", type=int, default=list(range(10)))
     p.add_argument("--ranking-only", action="store_true", help="Phase 1's node sets only (T 1, F_s = Q_s = 1)")
     p.add_argument("--contrast-weight", type=float, default=0.5, help="causal.contrast_weight of support_contrast")
-    p.add_argument("--no-attention-order", action="store_true", help="Phase 3 without the attention-order rule")
+    for flag, kind in RULES.items():
+        p.add_argument(f"--{flag.replace('_', '-')}", default=None, help=f"causal.{flag} ({kind.__name__} or "
+                       "none; default: the config's)")
     p.add_argument("--out", type=Path, default=None, help="write the Markdown table here")
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("vacerl_rl").setLevel(logging.WARNING)
     torch.set_num_threads(1)
+    causal = {k: parse(getattr(args, k), kind) for k, kind in RULES.items() if getattr(args, k) is not None}
     head = ("| structure | score | all causal in top-M (seeds) | causal in top-M | true edges | spurious edges "
             "| non-causal node in tree (seeds) | at true depth | Noisy-TV node | s/round |")
     rows = [head, "|" + "---|" * 10]
     for name in args.structures:
         for score in args.scores:
-            res = [one_round(STRUCTURES[name], score, s, args.ranking_only, not args.no_attention_order,
-                             args.contrast_weight) for s in args.seeds]
+            res = [one_round(STRUCTURES[name], score, s, args.ranking_only, args.contrast_weight, **causal)
+                   for s in args.seeds]
             n = len(res)
 
             def mean(k):
@@ -161,10 +184,11 @@ def main() -> None:
     if args.out:
         commit = head_commit()
         cmd = "python experiments/bench_structures.py" + (" --ranking-only" if args.ranking_only else "") + (
-            " --no-attention-order" if args.no_attention_order else "") + (
             f" --scores {' '.join(args.scores)}" if args.scores != list(SCORES) else "") + (
             f" --seeds {' '.join(map(str, args.seeds))}" if args.seeds != list(range(10)) else "") + (
-            f" --contrast-weight {args.contrast_weight:g}" if args.contrast_weight != 0.5 else "")
+            f" --contrast-weight {args.contrast_weight:g}" if args.contrast_weight != 0.5 else "") + "".join(
+            f" --{k.replace('_', '-')} {getattr(args, k)}" for k in causal) + (
+            f" --structures {' '.join(map(repr, args.structures))}" if args.structures != list(STRUCTURES) else "")
         text = [f"# Known structures: causal discovery per Phase 1 score ({len(args.seeds)} seeds)", "",
                 f"Command: `{cmd}`", f"Commit: {commit}", "", *rows, ""]
         args.out.write_text("\n".join(text))

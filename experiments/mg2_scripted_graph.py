@@ -1,6 +1,11 @@
-"""Causal discovery on scripted successful MG-2 episodes; writes the graph under experiments/results/.
+"""Causal discovery on MG-2: scripted successful episodes and random failed ones, through the whole stage.
 
-    python experiments/mg2_scripted_graph.py --episodes 20 --T 2 --F_s 200 --Q_s 200
+    python experiments/mg2_scripted_graph.py                       # 20 successes, 20 failures, M 70
+    python experiments/mg2_scripted_graph.py --episodes 10 --failures 10 --T 2 --F_s 200 --Q_s 200
+
+Writes ``mg2_scripted_graph.{json,dot,png}`` (the tree drawn with MiniGrid's tiles) and
+``mg2_scripted_graph.md`` (every node with its action and the object in front of the agent, its
+depth, and whether the task's key steps are nodes and ancestors of one another) under ``--out``.
 """
 
 from __future__ import annotations
@@ -10,36 +15,124 @@ import logging
 from pathlib import Path
 
 import torch
+from tensordict import TensorDict
 
 from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig
 from vacerl_rl.envs import MINIGRID_ACTIONS
-from vacerl_rl.envs.scripted import scripted_episodes
+from vacerl_rl.envs.scripted import random_episodes, scripted_episodes
+
+from table1 import head_commit  # experiments/ is on sys.path when this runs as a script  # isort: skip
 
 log = logging.getLogger("mg2_scripted_graph")
 
+#: MiniGrid's object indices (minigrid.core.constants.OBJECT_TO_IDX)
+OBJECTS = {1: "empty", 2: "wall", 4: "door", 5: "key", 6: "ball", 7: "box"}
+#: the task's key steps: (action, object in front of the agent)
+KEY_STEPS = {"pick up the ball": ("pickup", "ball"), "drop (the ball)": ("drop", None),
+             "pick up the key": ("pickup", "key"), "open the door": ("toggle", "door"),
+             "pick up the box": ("pickup", "box")}
+#: ancestor relations the tree should hold (cause, effect)
+CHAIN = [("pick up the key", "open the door"), ("open the door", "pick up the box")]
+
+
+def describe(graph, i: int, delta: bool = False) -> tuple[str, str]:
+    """(action name, object in the cell in front of the agent) of node ``i``; with ``delta`` (a
+    view difference) the object that appeared in or left that cell or the agent's (what it carries)."""
+    view = graph.obs[i].reshape([int(x) for x in graph.obs_shape])
+    if delta:
+        codes = [int(round(abs(float(view[3, r, 0])))) for r in (5, 6)]
+        moved = {c + 1 for c in codes if c > 0}  # object index minus empty's (1)
+        if float(view[3, 5, 2]) != 0:  # a state changed in front: only doors have one
+            moved.add(4)
+        front = "/".join(sorted(OBJECTS.get(c, "other") for c in moved)) or "nothing"
+    else:
+        front = OBJECTS.get(int(round(float(view[3, 5, 0]))), "other")
+    return MINIGRID_ACTIONS[int(graph.actions[i])], front
+
+
+def ancestors(graph, i: int) -> set:
+    """Nodes below ``i`` in the tree (its causes, their causes, ...)."""
+    out, frontier = set(), {i}
+    tree = graph.tree_edges()  # (cause, effect)
+    while frontier:
+        frontier = {c for c, e in tree if e in frontier} - out
+        out |= frontier
+    return out
+
+
+def merge(succ: TensorDict, fail: TensorDict) -> TensorDict:
+    L = max(succ.batch_size[1], fail.batch_size[1])
+
+    def pad(td):
+        return td.apply(lambda x: torch.cat([x, x.new_zeros(x.shape[0], L - x.shape[1], *x.shape[2:])], 1),
+                        batch_size=[td.batch_size[0], L])
+
+    succ = succ.clone()
+    succ["success"] = torch.ones(succ.batch_size, dtype=torch.bool)
+    return torch.cat([pad(succ), pad(fail)], 0)
+
 
 def main() -> None:
-    p = argparse.ArgumentParser()
-    p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--M", type=int, default=20)
-    p.add_argument("--T", type=int, default=2)
-    p.add_argument("--F_s", type=int, default=200)
-    p.add_argument("--Q_s", type=int, default=200)
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=int, default=20, help="scripted successes (env seeds 0..)")
+    p.add_argument("--failures", type=int, default=20, help="random-policy episodes (env seeds 1000..)")
+    p.add_argument("--M", type=int, default=70, help="causal.M (MG-2's Table A.4 value)")
+    p.add_argument("--T", type=int, default=10)
+    p.add_argument("--F_s", type=int, default=600)
+    p.add_argument("--Q_s", type=int, default=600)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--delta", action="store_true",
+                   help="steps as what the action changed: the next view minus this one, with the action")
     p.add_argument("--out", default="experiments/results")
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
     eps = scripted_episodes("MG-2", list(range(args.episodes)))
-    cfg = CausalDiscoveryConfig(M=args.M, mode="obs_cos", phi_sim=0.9, T=args.T, F_s=args.F_s, Q_s=args.Q_s,
-                                attention_source="decoder", action_names=list(MINIGRID_ACTIONS))
-    cd = CausalDiscovery(cfg, n_actions=6, seed=0)
+    if args.failures:
+        eps = merge(eps, random_episodes("MG-2", list(range(1000, 1000 + args.failures))))
+    if args.delta:
+        eps["observation"] = (eps["next_observation"] - eps["observation"]) * eps["mask"][..., None, None, None]
+    del eps["next_observation"]
+    cfg = CausalDiscoveryConfig(M=args.M, mode="obs_cos", T=args.T, F_s=args.F_s, Q_s=args.Q_s,
+                                action_names=list(MINIGRID_ACTIONS))
+    cd = CausalDiscovery(cfg, n_actions=len(MINIGRID_ACTIONS), seed=args.seed)
     cd(eps)
+    g = cd.graph
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    cd.graph.save(out / "mg2_scripted_graph.json")
-    (out / "mg2_scripted_graph.dot").write_text(cd.graph.to_dot())
-    cd.graph.draw(out / "mg2_scripted_graph.png")
-    log.info("%s", cd.last_info)
+    stem = "mg2_scripted_graph_delta" if args.delta else "mg2_scripted_graph"
+    g.save(out / f"{stem}.json")
+    (out / f"{stem}.dot").write_text(g.to_dot())
+    if not args.delta:  # a view difference is no picture
+        g.draw(out / f"{stem}.png")
+    desc = [describe(g, i, args.delta) for i in range(g.num_nodes)]
+    nodes = {name: [i for i in range(1, g.num_nodes) if desc[i][0] == a and (o is None or o in desc[i][1])]
+             for name, (a, o) in KEY_STEPS.items()}
+    cmd = (f"python experiments/mg2_scripted_graph.py --episodes {args.episodes} --failures {args.failures} "
+           f"--M {args.M} --T {args.T} --F_s {args.F_s} --Q_s {args.Q_s} --seed {args.seed}"
+           + (" --delta" if args.delta else "") + (f" --out {args.out}" if args.out != "experiments/results" else ""))
+    info = cd.last_info
+    lines = ["# MG-2: the graph of scripted successes and random failures", "", f"Command: `{cmd}`",
+             f"Commit: {head_commit()}", "",
+             f"{info['episodes']} successful and {info['failures']} failed episodes; score `{info['score']}`; "
+             f"{g.num_nodes} nodes, {g.num_edges} edges, {int((g.depth >= 0).sum())} in the tree, height {g.height}; "
+             f"{info['phase1_s'] + info['phase2_s'] + info['phase3_s']:.0f} s."
+             + ("" if args.delta else " The picture: `mg2_scripted_graph.png`."),
+             "", "| key step | nodes | in the tree (depth) |", "|---|---|---|"]
+    for name, idx in nodes.items():
+        tree = [f"#{i} ({int(g.depth[i])})" for i in idx if int(g.depth[i]) >= 0]
+        lines.append(f"| {name} | {len(idx)} | {', '.join(tree) or '–'} |")
+    lines += ["", "| cause → effect (ancestor in the tree) | holds |", "|---|---|"]
+    for c, e in CHAIN:
+        held = any(ci in ancestors(g, ei) for ei in nodes[e] for ci in nodes[c])
+        lines.append(f"| {c} → {e} | {'yes' if held else 'no'} |")
+    lines += ["", f"| node | action | {'changed' if args.delta else 'in front'} | depth | score |",
+              "|---|---|---|---|---|"]
+    for i in range(1, g.num_nodes):
+        a, o = desc[i]
+        lines.append(f"| #{i} | {a} | {o} | {int(g.depth[i])} | {float(g.scores[i]):.3f} |")
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    log.info("%s", "\n".join(lines[:20]))
 
 
 if __name__ == "__main__":

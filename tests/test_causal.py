@@ -214,3 +214,94 @@ def test_phase1_length_buckets_leave_attention_scores_per_episode():
         b = attention_scores(tf, steps, lengths, batch_size=8, source=source, length_buckets=False)
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
         assert (a[torch.arange(60)[None] >= (lengths - 1).clamp_min(1)[:, None]] == 0).all()
+
+
+def test_reduced_tree_puts_a_chain_at_its_true_depths():
+    # chain 3 -> 2 -> 1 -> root with the shortcuts 3 -> root and 2 -> root
+    A_ = torch.zeros(4, 4, dtype=torch.bool)
+    A_[0, 1] = A_[1, 2] = A_[2, 3] = True
+    A_[0, 2] = A_[0, 3] = True
+    scores = torch.tensor([float("inf"), 0.5, 0.5, 0.5])
+    assert causal_tree(A_, scores, attention_order=False).tolist() == [0, 1, 1, 1]
+    assert causal_tree(A_, scores, attention_order=False, reduce=True).tolist() == [0, 1, 2, 3]
+    # reachability is kept on a cycle: 1 -> 2 -> 1 with both into the root
+    Cy = torch.zeros(3, 3, dtype=torch.bool)
+    Cy[0, 1] = Cy[0, 2] = Cy[1, 2] = Cy[2, 1] = True
+    assert (causal_tree(Cy, scores[:3], attention_order=False, reduce=True) >= 0).all()
+
+
+def test_score_order_keeps_a_rare_step_from_causing_a_common_one():
+    A_ = torch.zeros(3, 3, dtype=torch.bool)
+    A_[0, 1] = True  # 1 -> root (always kept)
+    A_[1, 2] = True  # 2 -> 1: allowed only if value(2) >= value(1) - tol
+    values = torch.tensor([float("inf"), 1.0, 0.2])
+    allowed = values[None, :] >= values[:, None] - 0.1
+    allowed[0] = True
+    g = CausalGraph.from_nodes(torch.eye(3), torch.eye(3), torch.zeros(3, dtype=torch.long), values, A_,
+                               "exact", 1, attention_order=False, allowed=allowed)
+    assert g.depth.tolist() == [0, 1, -1]
+    assert bool(g.adjacency[1, 2])  # the learned edge stays in the graph; only the tree drops it
+
+
+def test_failures_add_one_root_sample_each_weighted_like_the_successes():
+    # 2 successes  n1 n2 goal ; 4 failures  n1 x (x: not a node), each ending in a "no goal" target
+    eps = synthetic_episodes([[(1, 0)], [(2, 1)]], (3, 2), 2, obs_dim=6, n_actions=3, noise_per_episode=(0, 0),
+                             n_failures=4, seed=0)
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=3, scm_failures=True, **TINY), n_actions=3)
+    succ = eps["success"][:, 0]
+    steps, mask = cd._step_vectors(eps)
+    node = torch.full(mask[succ].shape, -1, dtype=torch.long)
+    node[mask[succ]] = match(steps[succ][mask[succ]], steps[0, [2, 0, 1]], "exact", 0.9, 3)
+    all_steps, all_node, targets = cd._with_failures(steps[succ], node, steps[~succ], mask[~succ], steps[0, [2, 0, 1]])
+    s = build_samples(all_steps, all_node, 3, weight=cd._failure_weight(2, 4), targets=targets)
+    root = s.target_node == 0
+    goal = (s.vectors[s.target_id] != 0).any(-1)
+    # the successes' goal samples count 2 in all, the failures' "no goal" samples 2 in all (4 x 0.5)
+    assert float(s.count[root & goal].sum()) == 2.0
+    assert float(s.count[root & ~goal].sum()) == pytest.approx(2.0)
+    # failures only add root samples (a failure that lost both nodes has no earlier node and no sample)
+    assert float(s.count[~root].sum()) == 2.0  # the successes' n2 samples
+
+
+def test_failures_in_phase2_keep_the_stage_deterministic():
+    eps = synthetic_episodes([[A], [B]], G, 8, n_failures=8, seed=1)
+    cfg = CausalDiscoveryConfig(M=4, scm_failures=True, reduce_shortcuts=True, score_order_tol=0.1, **TINY)
+    g1 = CausalDiscovery(cfg, n_actions=4, seed=3)(eps.clone()).get_non_tensor(("causal", "graph"))
+    g2 = CausalDiscovery(cfg, n_actions=4, seed=3)(eps.clone()).get_non_tensor(("causal", "graph"))
+    assert torch.equal(g1.eta, g2.eta) and torch.equal(g1.depth, g2.depth)
+
+
+def test_precedence_counts_first_occurrences():
+    node = torch.tensor([[1, 2, 0, -1], [2, 1, 0, -1], [1, 2, 1, 0]])
+    prec = CausalDiscovery._precedence(node, 3)
+    # [i, j]: share of the episodes holding both in which j first occurs before i first does
+    assert prec[0].tolist() == [0.0, 1.0, 1.0]
+    assert prec[1, 2].item() == pytest.approx(1 / 3) and prec[2, 1].item() == pytest.approx(2 / 3)
+
+
+def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
+    import vacerl_rl.causal.discovery as discovery
+
+    # every learned pair an edge, so only Phase 3's rules decide
+    monkeypatch.setattr(discovery, "edges_from_eta", lambda eta, phi: ~torch.eye(eta.shape[0], dtype=torch.bool))
+    X, Y = (7, 1), (8, 2)
+    steps = [[A, X, G]] * 6 + [[X, Y]] * 6  # X in every episode: contrast 0; A only in successes
+    E = len(steps)
+    obs = torch.zeros(E, 3, 16)
+    act = torch.zeros(E, 3, dtype=torch.long)
+    mask = torch.zeros(E, 3, dtype=torch.bool)
+    for e, seq in enumerate(steps):
+        for t, (o, a) in enumerate(seq):
+            obs[e, t, o], act[e, t], mask[e, t] = 1.0, a, True
+    eps = TensorDict({"observation": obs, "action": act, "mask": mask,
+                      "success": (torch.arange(E) < 6)[:, None].expand(E, 3)}, [E, 3])
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, score_order_tol=None, **TINY), n_actions=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        g = cd(eps).get_non_tensor(("causal", "graph"))
+    lab = list(zip(g.obs.argmax(-1).tolist(), g.actions.tolist()))
+    a, x = lab.index(A), lab.index(X)
+    assert bool(g.adjacency[0, a]) and not bool(g.adjacency[0, x])
+    assert cd.last_info["low_contrast_root_edges"] == 1
+    # X still reaches the goal through A (X -> A is an edge): it is in the tree, below A
+    assert int(g.depth[a]) == 1 and int(g.depth[x]) == 2

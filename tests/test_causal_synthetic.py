@@ -1,9 +1,9 @@
 """Causal discovery on synthetic episodes of known structure.
 
 The chain and fork recovery at the paper's schedule is not reached with the paper's score: Phase 1's
-attention does not single out the causal steps among 30 irrelevant kinds (docs/design.md, "Phase 1";
-the default score does, experiments/bench_structures.py). Those tests are
-strict xfails, so they start failing, as a signal to flip them, the day the stage recovers them.
+attention does not single out the causal steps among 30 irrelevant kinds (docs/design.md, "Phase 1").
+Those tests are strict xfails, so they start failing, as a signal to flip them, the day the paper's
+stage recovers them; the default stage recovers both, at their true depths (a slow test).
 """
 
 from __future__ import annotations
@@ -73,6 +73,26 @@ def test_paper_schedule_recovers_the_structure(structure):
             assert int(g.depth[idx[C]]) == 1 and int(g.depth[idx[B]]) > 1 and int(g.depth[idx[A]]) > 1
         else:
             assert bool(g.adjacency[idx[C], idx[A]]) and bool(g.adjacency[idx[C], idx[B]])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("structure", [[[A], [B], [C]], [[A, B], [C]]], ids=["chain", "fork"])
+def test_default_stage_recovers_the_structure_at_its_true_depths(structure):
+    """The default stage (support_contrast, Phase 3's precedence, score-order and contrast rules,
+    shortcuts reduced) at the paper's schedule, with failed episodes beside the successes: every
+    causal step is a node, C causes the goal, and each causal step sits at its true depth
+    (chain A → B → C: 3, 2, 1; fork A, B → C: 2, 2, 1)."""
+    for seed in range(3):
+        eps = synthetic_episodes(structure, G, 50, seed=seed, n_failures=50)
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=8), n_actions=4, seed=seed)
+        cd(eps)
+        g = cd.graph
+        lab = _labels(g)
+        assert {A, B, C} <= set(lab), seed
+        idx = {s: lab.index(s) for s in (A, B, C)}
+        assert bool(g.adjacency[0, idx[C]]), seed  # C -> goal
+        want = {A: 3, B: 2, C: 1} if structure[0] == [A] else {A: 2, B: 2, C: 1}
+        assert {s: int(g.depth[idx[s]]) for s in (A, B, C)} == want, seed
 
 
 @pytest.mark.slow

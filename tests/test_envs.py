@@ -213,3 +213,38 @@ def test_vectorised_env_flags_success_in_the_right_env():
         td = td["next"]
     with pytest.raises(ValueError, match="num_envs must be >= 1, got 0"):
         make_env("FL-4x4", num_envs=0)
+
+
+def test_scripted_mg1_and_detours_end_in_success():
+    from vacerl_rl.envs.scripted import scripted_episodes
+
+    eps = scripted_episodes("MG-1", [0, 1, 2], detour=40)
+    plain = scripted_episodes("MG-1", [0, 1, 2])
+    lengths, plain_lengths = eps["mask"].sum(-1), plain["mask"].sum(-1)
+    assert (lengths >= plain_lengths).all() and (lengths > plain_lengths).any()
+    # the last real step of each episode is the pickup of the ball (MiniGrid action 3)
+    assert eps["action"][torch.arange(3), lengths - 1].tolist() == [3, 3, 3]
+
+
+def test_random_episodes_are_failures_of_full_length():
+    from vacerl_rl.envs.scripted import random_episodes
+
+    eps = random_episodes("MG-2", [5, 6], max_steps=30)
+    assert eps.batch_size[0] == 2 and not eps["success"].any()
+    assert eps["mask"].sum(-1).tolist() == [30, 30]
+
+
+def test_minigrid_view_is_drawn_with_minigrid_tiles():
+    import numpy as np
+
+    from vacerl_rl.envs.render import render_minigrid_view
+
+    view = np.zeros((7, 7, 3))
+    view[..., 0] = 1  # empty cells
+    view[3, 5] = (5, 4, 0)  # a yellow key in front of the agent
+    img = render_minigrid_view(view, tile_size=8)
+    key_tile = img[5 * 8:6 * 8, 3 * 8:4 * 8].reshape(-1, 3).astype(int)
+    yellow = (key_tile[:, 0] > 200) & (key_tile[:, 1] > 200) & (key_tile[:, 2] < 80)
+    assert yellow.any()
+    empty_tile = img[5 * 8:6 * 8, 0:8].reshape(-1, 3).astype(int)
+    assert not ((empty_tile[:, 0] > 200) & (empty_tile[:, 1] > 200) & (empty_tile[:, 2] < 80)).any()

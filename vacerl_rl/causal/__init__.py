@@ -6,7 +6,7 @@ from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, SlotMLP, build_samples, edges_from_eta
 from vacerl_rl.causal.steps import NodeIndex, greedy_group, match, obs_projection, step_vectors
 from vacerl_rl.causal.synthetic import synthetic_episodes
-from vacerl_rl.causal.tree import causal_tree
+from vacerl_rl.causal.tree import causal_tree, reduce_edges
 
 __all__ = [
     "CausalDiscovery",
@@ -23,6 +23,7 @@ __all__ = [
     "greedy_group",
     "match",
     "obs_projection",
+    "reduce_edges",
     "step_vectors",
     "synthetic_episodes",
 ]

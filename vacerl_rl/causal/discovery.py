@@ -89,6 +89,33 @@ class CausalDiscoveryConfig:
             ``support`` and logs it.
         attention_weight: the attention term's weight in ``contrast_attention``.
         contrast_weight: the contrast term's weight in ``support_contrast``.
+        scm_failures: Phase 2 also learns from the failed episodes: each adds one sample whose
+            target is the root and whose target vector is zero ("no goal step"), with the
+            latest earlier step of every node in its slots (docs/design.md, "Phase 2"). A step as
+            common before a failure's end as before a goal step then predicts neither, and its
+            edge to the goal loses the structural update. The failures' samples weigh as much
+            in all as the successes' goal samples. Without failed episodes the flag does nothing.
+        reduce_shortcuts: Phase 3 drops an edge when its cause still reaches its effect through
+            other edges (:func:`~vacerl_rl.causal.tree.reduce_edges`) before growing the tree, so
+            a node's depth follows its longest chain of causes, not a shortcut edge to the goal.
+        min_contrast: a node is a direct cause of the goal only if its contrast (the share of
+            successful episodes holding a similar step minus the share of failed ones) exceeds
+            this; its edge into the root is dropped otherwise, and it may still reach the root
+            through other nodes (``None``: no such rule; without failed episodes the rule does
+            nothing). A step that failures hold as often as successes is no evidence of a cause of
+            the goal. Logged per round as ``low_contrast_root_edges``.
+        min_contrast_z: the same rule on the contrast over its standard error (two binomial
+            shares): an edge into the root needs a contrast above ``min_contrast_z`` standard
+            errors (``None``: no such rule); both rules apply when both are set.
+        score_order_tol: Phase 3 keeps an edge cause → effect only if the cause's ranking value
+            (the ``score`` that picked the nodes) is at least the effect's minus this (edges into
+            the root are always kept); ``None``: no such rule. The attention order's analogue for
+            the support scores: a rare step cannot be the cause of a step every success holds.
+        min_precedence: Phase 3 keeps an edge cause → effect only if, among the successful
+            episodes holding both, the cause first occurs before the effect first does in at least
+            this share of them (edges into the root are always kept); ``None``: no such rule. A
+            cause precedes its effect; two steps in either order (siblings of a fork, a step at a
+            random place) are not cause and effect.
     """
 
     M: int = 8
@@ -110,7 +137,7 @@ class CausalDiscoveryConfig:
     scm_hidden: int = 512
     scm_batch: int = 256
     scm_struct_batch: int = 64
-    attention_order: bool = True
+    attention_order: bool = False
     early_stop_tol: float = 0.0
     warm_start: bool = False
     min_support: int = 2
@@ -121,6 +148,18 @@ class CausalDiscoveryConfig:
     score: str = "support_contrast"
     attention_weight: float = 0.5
     contrast_weight: float = 0.5
+    scm_failures: bool = False
+    reduce_shortcuts: bool = True
+    min_contrast: Optional[float] = 0.0
+    min_contrast_z: Optional[float] = None
+    score_order_tol: Optional[float] = 0.1
+    min_precedence: Optional[float] = 0.9
+
+    @property
+    def uses_failures(self) -> bool:
+        """Whether any rule reads failed episodes (the contrast scores, ``scm_failures``,
+        ``min_contrast``)."""
+        return "contrast" in self.score or self.scm_failures or self.min_contrast is not None
 
     def __post_init__(self) -> None:
         check_choice("causal.score", self.score, SCORES)
@@ -142,6 +181,9 @@ class CausalDiscoveryConfig:
             v = getattr(self, name)
             check(f"causal.{name}", v, v > 0, "a number > 0")
         check("causal.sparsity", self.sparsity, self.sparsity >= 0, "a number >= 0")
+        if self.min_contrast is not None:
+            check("causal.min_contrast", self.min_contrast, -1.0 <= self.min_contrast < 1.0,
+                  "a number in [-1, 1) or null (no rule)")
         check("causal.early_stop_tol", self.early_stop_tol, self.early_stop_tol >= 0, "a number >= 0")
 
 
@@ -235,7 +277,8 @@ class CausalDiscovery(TensorDictModuleBase):
         return out
 
     def _rank(self, uniq, D, steps, mask, fail_steps, fail_mask, info) -> torch.Tensor:
-        """The order in which greedy grouping walks the candidates ``uniq`` (attention ``D``)."""
+        """The order in which greedy grouping walks the candidates ``uniq`` (attention ``D``), and
+        the ranking value of each candidate."""
         order = torch.argsort(D, descending=True, stable=True)
         score = self.cfg.score
         if fail_steps.shape[0] == 0 and "contrast" in score:
@@ -243,14 +286,14 @@ class CausalDiscovery(TensorDictModuleBase):
             score = "support"
         info["score"] = score
         if score == "attention":
-            return order
+            return order, D
         value = self._support(uniq, steps, mask)
         if "contrast" in score:
             contrast = value - self._support(uniq, fail_steps, fail_mask)
             value = value + self.cfg.contrast_weight * contrast if score == "support_contrast" else contrast
         if score == "contrast_attention":
             value = value + self.cfg.attention_weight * D.clamp_min(0) / D.max().clamp_min(1e-12)
-        return order[torch.argsort(value[order], descending=True, stable=True)]
+        return order[torch.argsort(value[order], descending=True, stable=True)], value
 
     def _nodes(self, steps, lengths, scores, fail_steps, fail_mask, info):
         cfg = self.cfg
@@ -261,7 +304,7 @@ class CausalDiscovery(TensorDictModuleBase):
         goal_steps = steps[torch.arange(E), last]
         uniq, inv = torch.unique(steps[cand_mask], dim=0, return_inverse=True)
         D = torch.full((uniq.shape[0],), -1.0).scatter_reduce(0, inv, scores[cand_mask], "amax")
-        order = self._rank(uniq, D, steps, pos < lengths[:, None], fail_steps, fail_mask, info)
+        order, value = self._rank(uniq, D, steps, pos < lengths[:, None], fail_steps, fail_mask, info)
         ep = torch.arange(E)[:, None].expand(E, L)[cand_mask]
         pairs = torch.unique(inv * E + ep)  # distinct (step, episode) pairs
         support = torch.bincount(pairs // E, minlength=uniq.shape[0])
@@ -275,6 +318,7 @@ class CausalDiscovery(TensorDictModuleBase):
         root = g_uniq[int(torch.argmax(g_cnt))]
         node_steps = torch.cat([root[None], uniq[order][kept]], dim=0)
         node_scores = torch.cat([torch.tensor([float("inf")]), D[order][kept]])
+        info["_node_values"] = torch.cat([torch.tensor([float("inf")]), value[order][kept].float()])
         dict_order = torch.argsort(D, descending=True, stable=True)
         return node_steps, node_scores, (uniq[dict_order], D[dict_order])
 
@@ -325,6 +369,48 @@ class CausalDiscovery(TensorDictModuleBase):
         episodes.set_non_tensor(("causal", "info"), dict(info))
         return episodes
 
+    @staticmethod
+    def _precedence(node: torch.Tensor, K: int) -> torch.Tensor:
+        """``[K, K]``: entry ``[i, j]`` is the share of the episodes holding nodes i and j in which
+        j first occurs before i first does (0 where they never occur together)."""
+        E, L = node.shape
+        pos = torch.arange(L).expand(E, L)
+        first = torch.full((E, K), L, dtype=torch.long)
+        mapped = node >= 0
+        first.scatter_reduce_(1, node.clamp_min(0), torch.where(mapped, pos, L), "amin")
+        held = first < L
+        both = (held[:, :, None] & held[:, None, :]).sum(0)
+        before = ((first[:, None, :] < first[:, :, None]) & held[:, :, None] & held[:, None, :]).sum(0)
+        return torch.where(both > 0, before.float() / both.clamp_min(1), torch.zeros(K, K))
+
+    def _with_failures(self, steps, node, fs, fm, node_steps):
+        """Successes and failures as one padded set for :func:`build_samples`: each failed
+        episode gets, after its last step, a zero step vector mapped to the root, the only
+        target a failure contributes (its other steps fill the slots)."""
+        F, Lf = fm.shape
+        f_len = fm.sum(-1)
+        f_node = torch.full((F, Lf + 1), -1, dtype=torch.long)
+        f_node[:, :Lf][fm] = match(fs[fm], node_steps, self.cfg.mode, self.cfg.phi_sim, self.n_actions)
+        f_node[torch.arange(F), f_len] = 0
+        f_steps = torch.cat([fs * fm[..., None], fs.new_zeros(F, 1, fs.shape[-1])], dim=1)
+        E, L, D = steps.shape
+        W = max(L, Lf + 1)
+        all_steps = steps.new_zeros(E + F, W, D)
+        all_node = torch.full((E + F, W), -1, dtype=torch.long)
+        all_steps[:E, :L], all_node[:E, :L] = steps, node
+        all_steps[E:, : Lf + 1], all_node[E:, : Lf + 1] = f_steps, f_node
+        targets = torch.zeros(E + F, W, dtype=torch.bool)
+        targets[:E] = True
+        targets[E + torch.arange(F), f_len] = True
+        return all_steps, all_node, targets
+
+    @staticmethod
+    def _failure_weight(n_success: int, n_failure: int):
+        """Per-episode weights: the failures weigh as much in all as the successes."""
+        w = torch.ones(n_success + n_failure)
+        w[n_success:] = n_success / n_failure
+        return w
+
     def _discover(self, episodes, steps, mask, lengths, failures, info) -> None:
         cfg = self.cfg
         E, L, Dm = steps.shape
@@ -348,15 +434,41 @@ class CausalDiscovery(TensorDictModuleBase):
             info["tf_loss"] = losses[-1] if losses else float("nan")
             # Phase 2
             t0 = time.perf_counter()
-            samples = build_samples(steps, node, K)
+            fs, fm = failures
+            if cfg.scm_failures and fs.shape[0] > 0:
+                all_steps, all_node, targets = self._with_failures(steps, node, fs, fm, node_steps)
+                samples = build_samples(all_steps, all_node, K, weight=self._failure_weight(E, fs.shape[0]),
+                                        targets=targets)
+            else:
+                samples = build_samples(steps, node, K)
             learner = SCMLearner(K, Dm, cfg.lr_delta, cfg.lr_eta, cfg.H, cfg.sparsity, cfg.scm_hidden,
                                  cfg.scm_batch, cfg.scm_struct_batch, generator=gen)
             fit = learner.fit(samples, cfg.T, cfg.F_s, cfg.Q_s, cfg.early_stop_tol)
             adjacency = edges_from_eta(learner.eta, cfg.phi_causal)
+            if (cfg.min_contrast is not None or cfg.min_contrast_z is not None) and fs.shape[0] > 0:
+                p_s, p_f = self._support(node_steps, steps, mask), self._support(node_steps, fs, fm)
+                contrast = p_s - p_f
+                low = torch.zeros(K, dtype=torch.bool)
+                if cfg.min_contrast is not None:
+                    low |= contrast <= cfg.min_contrast
+                if cfg.min_contrast_z is not None:
+                    se = (p_s * (1 - p_s) / E + p_f * (1 - p_f) / fs.shape[0]).sqrt()
+                    low |= (contrast <= 0) | (contrast <= cfg.min_contrast_z * se)
+                low[0] = False
+                root_edges = adjacency[0] & low
+                info["low_contrast_root_edges"] = int(root_edges.sum())
+                adjacency[0] &= ~low
             info["phase2_s"] = time.perf_counter() - t0
             info.update(scm_samples=len(samples), scm_raw_samples=int(samples.count.sum()), **fit)
             # Phase 3
             t0 = time.perf_counter()
+            node_values = info.pop("_node_values")
+            allowed = torch.ones(K, K, dtype=torch.bool)
+            if cfg.score_order_tol is not None:
+                allowed &= node_values[None, :] >= node_values[:, None] - cfg.score_order_tol
+            if cfg.min_precedence is not None:
+                allowed &= self._precedence(node, K) >= cfg.min_precedence
+            allowed[0] = True
             if self.n_actions is not None:
                 n_obs = Dm - self.n_actions
                 actions = node_steps[:, n_obs:].argmax(-1)
@@ -371,6 +483,7 @@ class CausalDiscovery(TensorDictModuleBase):
                 cfg.phi_sim, eta=learner.eta.clone(), obs_shape=list(episodes["observation"].shape[2:]),
                 action_names=cfg.action_names, attention_order=cfg.attention_order, proj=self.proj,
                 dictionary=dictionary, whiten=torch.stack(self.whiten) if self.whiten else None,
+                reduce_shortcuts=cfg.reduce_shortcuts, allowed=allowed,
             )
             info["phase3_s"] = time.perf_counter() - t0
         info["_scores"], info["_node"] = scores, node

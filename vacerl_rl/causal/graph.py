@@ -73,13 +73,14 @@ class CausalGraph:
     @classmethod
     def from_nodes(cls, steps, obs, actions, scores, adjacency, mode, n_actions, phi_sim=0.9, eta=None,
                    obs_shape=None, action_names=None, attention_order=True, proj=None,
-                   dictionary=None, whiten=None) -> "CausalGraph":
-        """Builds a graph and its tree (root = node 0)."""
+                   dictionary=None, whiten=None, reduce_shortcuts=False, allowed=None) -> "CausalGraph":
+        """Builds a graph and its tree (root = node 0); ``attention_order``, ``reduce_shortcuts``
+        and ``allowed`` are :func:`~vacerl_rl.causal.tree.causal_tree`'s rules."""
         from vacerl_rl.causal.tree import causal_tree
 
         K = steps.shape[0]
         d_steps, d_scores = dictionary if dictionary is not None else (steps[:0], scores[:0])
-        depth = causal_tree(adjacency, scores, 0, attention_order) if K else torch.zeros(0, dtype=torch.long)
+        depth = causal_tree(adjacency, scores, 0, attention_order, reduce_shortcuts, allowed) if K else torch.zeros(0, dtype=torch.long)
         return cls(
             steps=steps.float(), obs=obs.reshape(K, -1).float(), actions=actions, scores=scores.float(),
             adjacency=adjacency.bool(), depth=depth, eta=eta if eta is not None else torch.zeros(K, K),
@@ -219,7 +220,8 @@ class CausalGraph:
 
     def draw(self, path: str | os.PathLike, max_nodes: int = 24) -> None:
         """Draws the causal tree to a PNG: one column per depth, each node with its label and, for
-        image observations (MiniGrid's 7×7×3 view), the observation itself."""
+        image observations (MiniGrid's 7×7×3 view), the observation drawn with MiniGrid's tiles
+        (:func:`~vacerl_rl.envs.render.render_minigrid_view`)."""
         import matplotlib
 
         matplotlib.use("Agg")
@@ -241,9 +243,10 @@ class CausalGraph:
                 image = len(self.obs_shape) == 3 and int(self.obs_shape[-1]) == 3 and not self.proj_spec
                 ax = fig.add_axes([x - 0.35 / ncol, y - 0.3 / nrow, 0.7 / ncol, 0.6 / nrow])
                 side = int(round(self.obs[i].numel() ** 0.5))
-                if image:
-                    view = self.obs[i].reshape([int(x) for x in self.obs_shape])[..., 0].T.numpy()
-                    ax.imshow(view, cmap="tab10", vmin=0, vmax=10)
+                if image:  # MiniGrid's 7×7×3 view, drawn with MiniGrid's tiles
+                    from vacerl_rl.envs.render import render_minigrid_view
+
+                    ax.imshow(render_minigrid_view(self.obs[i].reshape([int(x) for x in self.obs_shape]).numpy()))
                 elif side * side == self.obs[i].numel() and len(self.obs_shape) == 1:  # FrozenLake one-hot
                     ax.imshow(self.obs[i].reshape(side, side).numpy(), cmap="Blues", vmin=0, vmax=1)
                 else:

@@ -60,13 +60,17 @@ class SCMSamples:
         return int(self.target_node.shape[0])
 
 
-def build_samples(steps: torch.Tensor, node_idx: torch.Tensor, num_nodes: int) -> SCMSamples:
+def build_samples(steps: torch.Tensor, node_idx: torch.Tensor, num_nodes: int,
+                  weight: torch.Tensor | None = None, targets: torch.Tensor | None = None) -> SCMSamples:
     """Builds merged samples from padded episodes.
 
     Args:
         steps: ``[E, L, D]`` step vectors.
         node_idx: ``[E, L]`` node of each step (-1: not a node, or padding).
         num_nodes: M.
+        weight: ``[E]`` what one sample of each episode counts for (default 1).
+        targets: ``[E, L]`` bool, the positions that may be a sample's target (default: every
+            mapped step); the other mapped steps still fill the slots.
     """
     E, L, D = steps.shape
     mapped = node_idx >= 0
@@ -81,7 +85,7 @@ def build_samples(steps: torch.Tensor, node_idx: torch.Tensor, num_nodes: int) -
     last_before = torch.zeros_like(last_incl)
     last_before[:, 1:] = last_incl[:, :-1]
     has_prev = (last_before > 0).any(-1)
-    is_sample = mapped & has_prev
+    is_sample = mapped & has_prev if targets is None else mapped & has_prev & targets.bool()
     e_idx, t_idx = is_sample.nonzero(as_tuple=True)
     lb = last_before[e_idx, t_idx]  # [S, M]
     slot_id = torch.where(lb > 0, vid[e_idx[:, None], (lb - 1).clamp_min(0)], torch.full_like(lb, -1))
@@ -89,11 +93,13 @@ def build_samples(steps: torch.Tensor, node_idx: torch.Tensor, num_nodes: int) -
     target_id = vid[e_idx, t_idx]
     key = torch.cat([target_node[:, None], target_id[:, None], slot_id], dim=1)
     if key.shape[0] == 0:
-        uniq, counts = key, torch.zeros(0, dtype=torch.long)
+        uniq, counts = key, torch.zeros(0)
     else:
-        uniq, counts = torch.unique(key, dim=0, return_counts=True)
+        uniq, inv = torch.unique(key, dim=0, return_inverse=True)
+        w = torch.ones(e_idx.shape[0]) if weight is None else weight.float()[e_idx]
+        counts = torch.zeros(uniq.shape[0]).index_add_(0, inv, w)
     return SCMSamples(vectors=vectors, target_node=uniq[:, 0], target_id=uniq[:, 1],
-                      slot_id=uniq[:, 2:], count=counts.float())
+                      slot_id=uniq[:, 2:], count=counts)
 
 
 class SlotMLP(nn.Module):

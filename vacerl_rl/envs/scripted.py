@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 from collections import deque
 
-__all__ = ["FROZENLAKE_4X4_SOLUTION", "solve_blocked_rooms", "scripted_episodes"]
+__all__ = ["FROZENLAKE_4X4_SOLUTION", "solve_blocked_rooms", "solve_key_corridor", "scripted_episodes", "random_episodes", "pad_episodes"]
 
 #: LEFT=0, DOWN=1, RIGHT=2, UP=3 on the 4x4 map SFFF/FHFH/FFFH/HFFG
 FROZENLAKE_4X4_SOLUTION = (1, 1, 2, 2, 1, 2)
@@ -19,13 +19,16 @@ _LEFT, _RIGHT, _FORWARD, _PICKUP, _DROP, _TOGGLE = range(6)
 _DIRS = [(1, 0), (0, 1), (-1, 0), (0, -1)]
 
 
-def _passable(env, x: int, y: int) -> bool:
+def _passable(env, x: int, y: int, doors: bool = False) -> bool:
     cell = env.grid.get(x, y)
+    if doors and cell is not None and cell.type == "door" and not cell.is_locked:
+        return True
     return cell is None or cell.can_overlap()
 
 
-def _plan_to_face(env, target: tuple[int, int], forbid: set | None = None) -> list[int] | None:
-    """Shortest left/right/forward sequence after which the agent faces ``target``."""
+def _plan_to_face(env, target: tuple[int, int], forbid: set | None = None, doors: bool = False) -> list[int] | None:
+    """Shortest left/right/forward sequence after which the agent faces ``target`` (``doors``:
+    through closed unlocked doors, which :func:`_walk` opens on the way)."""
     forbid = forbid or set()
     start = (int(env.agent_pos[0]), int(env.agent_pos[1]), int(env.agent_dir))
     prev = {start: None}
@@ -41,7 +44,7 @@ def _plan_to_face(env, target: tuple[int, int], forbid: set | None = None) -> li
             return acts[::-1]
         nxt = [((x, y, (d - 1) % 4), _LEFT), ((x, y, (d + 1) % 4), _RIGHT)]
         fx, fy = x + dx, y + dy
-        if _passable(env, fx, fy) and (fx, fy) not in forbid:
+        if _passable(env, fx, fy, doors) and (fx, fy) not in forbid:
             nxt.append(((fx, fy, d), _FORWARD))
         for ns, a in nxt:
             if ns not in prev:
@@ -54,6 +57,20 @@ def _do(env, actions: list[int], out: list[int]) -> None:
     for a in actions:
         env.step(a)
         out.append(a)
+
+
+def _walk(env, target, action: int, out: list[int]) -> None:
+    """Faces ``target`` through closed doors (toggling each one first), then takes ``action``."""
+    plan = _plan_to_face(env, target, doors=True)
+    if plan is None:
+        raise RuntimeError(f"no path to face {target}")
+    for a in plan:
+        if a == _FORWARD:
+            front = env.grid.get(*env.front_pos)
+            if front is not None and front.type == "door" and not front.is_open:
+                _do(env, [_TOGGLE], out)
+        _do(env, [a], out)
+    _do(env, [action], out)
 
 
 def _face_and(env, target, action: int, out: list[int], forbid: set | None = None) -> None:
@@ -119,14 +136,43 @@ def solve_blocked_rooms(env) -> list[int]:
     return out
 
 
-def scripted_episodes(task: str, seeds: list[int]):
+def solve_key_corridor(env) -> list[int]:
+    """Returns an action sequence that solves MG-1's Key Corridor from the env's current state:
+    take the key, open the locked door, drop the key, pick up the ball.
+
+    Args:
+        env: the *unwrapped* :class:`~vacerl_rl.envs.KeyCorridorUnitRewardEnv`; not modified.
+    """
+    from minigrid.core.world_object import Door, Key
+
+    sim = copy.deepcopy(env)
+    cells = [(x, y, sim.grid.get(x, y)) for x in range(sim.grid.width) for y in range(sim.grid.height)]
+    key = next((x, y) for x, y, c in cells if isinstance(c, Key))
+    door = next((x, y) for x, y, c in cells if isinstance(c, Door) and c.is_locked)
+    out: list[int] = []
+    _walk(sim, key, _PICKUP, out)
+    _walk(sim, door, _TOGGLE, out)
+    _drop_somewhere(sim, {door}, [tuple(sim.obj.cur_pos)], out)
+    _walk(sim, tuple(sim.obj.cur_pos), _PICKUP, out)
+    if sim.carrying is not sim.obj:
+        raise RuntimeError("target not picked up")
+    return out
+
+
+def scripted_episodes(task: str, seeds: list[int], detour: int = 0):
     """Successful episodes of the scripted solver as a padded ``[E, L]`` TensorDict.
 
     Keys: ``"observation"``, ``"action"``, ``"mask"`` (the input of
     :class:`~vacerl_rl.causal.CausalDiscovery`). One episode per seed of ``make_env(task, seed=s)``.
+
+    Args:
+        task: a MiniGrid task id (``"MG-1"`` to ``"MG-4"``).
+        seeds: env seeds.
+        detour: before the plan, up to this many random turns and forward moves (their number
+            uniform in ``[0, detour]``, drawn with ``torch.Generator().manual_seed(seed)``): the
+            long wandering successes of a late buffer.
     """
     import torch
-    from tensordict import TensorDict
 
     from vacerl_rl.envs.registry import make_env
 
@@ -134,19 +180,75 @@ def scripted_episodes(task: str, seeds: list[int]):
     for seed in seeds:
         env = make_env(task, seed=seed)
         td = env.reset()
-        plan = solve_blocked_rooms(env.base_env._env.unwrapped)
+        g = torch.Generator().manual_seed(seed)
+        wander = [int(a) for a in torch.randint(3, (int(torch.randint(detour + 1, (), generator=g)),), generator=g)]
         steps = []
+        for a in wander:  # left, right, forward: nothing is picked up, dropped or opened
+            td["action"] = torch.tensor(a)
+            td = env.step(td)
+            steps.append(td.select("observation", "action", ("next", "observation")))
+            td = td["next"]
+        unwrapped = env.base_env._env.unwrapped
+        plan = solve_key_corridor(unwrapped) if task == "MG-1" else solve_blocked_rooms(unwrapped)
         for a in plan:
             td["action"] = torch.tensor(a)
             td = env.step(td)
-            steps.append(td.select("observation", "action"))
+            steps.append(td.select("observation", "action", ("next", "observation")))
             td = td["next"]
         if not bool(td["success"]):
             raise RuntimeError(f"the scripted plan did not solve {task} seed {seed}")
         rollouts.append(torch.stack(steps))
+    return pad_episodes(rollouts)
+
+
+def random_episodes(task: str, seeds: list[int], max_steps: int | None = None):
+    """Episodes of a uniformly random policy, one per seed, kept only where they fail.
+
+    The failed-episode counterpart of :func:`scripted_episodes` (the contrast scores and
+    ``causal.scm_failures`` read them): the same keys plus ``"success"`` (False). An episode that
+    reaches the goal by chance is dropped.
+
+    Args:
+        task: a task id.
+        seeds: env seeds; the action draws use ``torch.Generator().manual_seed(seed)``.
+        max_steps: episode length (default: the task's).
+    """
+    import torch
+
+    from vacerl_rl.envs.registry import make_env
+
+    rollouts = []
+    for seed in seeds:
+        env = make_env(task, seed=seed, max_steps=max_steps)
+        n = int(env.action_spec.space.n)
+        g = torch.Generator().manual_seed(seed)
+        td = env.reset()
+        steps = []
+        while True:
+            td["action"] = torch.randint(n, (), generator=g)
+            td = env.step(td)
+            steps.append(td.select("observation", "action", ("next", "observation")))
+            nxt = td["next"]
+            if bool(nxt["done"]):
+                break
+            td = nxt
+        if not bool(nxt["success"]):
+            rollouts.append(torch.stack(steps))
+    out = pad_episodes(rollouts)
+    out["success"] = torch.zeros(out.batch_size, dtype=torch.bool)
+    return out
+
+
+def pad_episodes(rollouts: list):
+    """``[T_i]`` TensorDicts of ``"observation"``, ``"action"`` and ``("next", "observation")`` as
+    one padded ``[E, L]`` TensorDict with ``"observation"``, ``"action"``, ``"next_observation"``
+    and ``"mask"``."""
+    import torch
+    from tensordict import TensorDict
+
     L = max(r.shape[0] for r in rollouts)
     out = torch.stack([r.apply(lambda x: torch.cat([x, x.new_zeros(L - x.shape[0], *x.shape[1:])]),
                                batch_size=[L]) for r in rollouts])
     mask = torch.arange(L)[None] < torch.tensor([r.shape[0] for r in rollouts])[:, None]
-    return TensorDict({"observation": out["observation"], "action": out["action"], "mask": mask},
-                      batch_size=[len(seeds), L])
+    return TensorDict({"observation": out["observation"], "action": out["action"],
+                       "next_observation": out["next", "observation"], "mask": mask}, batch_size=[len(rollouts), L])

@@ -43,7 +43,8 @@ class ScheduleConfig:
         rebuild_every: T_s, frames between rounds.
         buffer_capacity: successful episodes kept for discovery (the oldest go first).
         failure_capacity: failed episodes kept beside them (the most recent), the evidence of the
-            contrast scores (``causal.score``); they reach the stage only for those scores.
+            rules that read them (the contrast scores, ``causal.scm_failures``, ``causal.min_contrast``);
+            they reach the stage only for those rules.
         unit: what ``head_frames`` and ``rebuild_every`` count: ``frames`` (PPO), or ``episodes``
             (HAC on the Fetch tasks, as the paper counts H_s and T_s there; the head phase is then
             collected by the HAC agent itself).

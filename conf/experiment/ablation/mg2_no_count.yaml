@@ -1,6 +1,7 @@
 # @package _global_
 # Ablation on MG-2: VACERL without the count term of Eq. 6 (r_causal alone), the MG-2 row's settings otherwise
 defaults:
+  - override /algo: ppo
   - override /task: MG-2
   - override /exploration: vacerl
 frames: 2000000

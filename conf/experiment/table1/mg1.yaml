@@ -1,6 +1,7 @@
 # @package _global_
 # Table 1, MG-1 row: 500k frames; H_s 2,000, T_s 50,000, M 20 (Table A.4)
 defaults:
+  - override /algo: ppo
   - override /task: MG-1
 frames: 500000
 causal:

@@ -1,0 +1,11 @@
+# Causal discovery as the paper writes it: crucial steps ranked by the attention score D, the tree's
+# edges in attention order only, no rule that reads failed episodes, depth by the shortest route to the goal
+defaults:
+  - default
+  - _self_
+score: attention
+attention_order: true
+reduce_shortcuts: false
+min_contrast: null
+score_order_tol: null
+min_precedence: null
