@@ -4,7 +4,7 @@
     python experiments/bench_structures.py --ranking-only        # Phase 1's node sets only (fast)
     python experiments/bench_structures.py --scores contrast --structures chain5 fork --seeds 0 1 2
     python experiments/bench_structures.py --scores attention --attention-order true --min-precedence none \
-        --score-order-tol none --min-contrast none --reduce-shortcuts false     # the paper's stage (causal=paper)
+        --support-order-tol none --min-contrast none --reduce-shortcuts false     # the paper's stage (causal=paper)
 
 Each set has 40 successful episodes and 40 failed ones (a causal step missing, or the causal steps
 out of order, and no goal step), every episode padded with 3-8 of 30 kinds of irrelevant steps
@@ -13,7 +13,7 @@ many seeds every causal step is a node (M = causal steps + 3, the root included)
 causal steps that are nodes, the share of true edges learned among those whose ends are both nodes,
 spurious edges per graph, in how many seeds a non-causal node (the distractor, where there is one)
 is in the tree, the share of causal steps at their true depth, whether a Noisy-TV step became a node,
-and seconds per round. ``--attention-order``, ``--min-precedence``, ``--score-order-tol``,
+and seconds per round. ``--attention-order``, ``--min-precedence``, ``--support-order-tol``,
 ``--min-contrast``, ``--min-contrast-z``, ``--reduce-shortcuts`` and ``--scm-failures`` set Phase 2
 and Phase 3's rules (``none`` turns a threshold off; unset: the config's default). ``--out`` writes
 the Markdown table.
@@ -132,7 +132,7 @@ def one_round(st: Structure, score: str, seed: int, ranking_only: bool, contrast
 
 #: the Phase 2 / Phase 3 rules a run can set (``--attention-order false`` ...), with their types
 RULES = {"attention_order": bool, "scm_failures": bool, "reduce_shortcuts": bool, "min_contrast": float,
-         "min_contrast_z": float, "score_order_tol": float, "min_precedence": float}
+         "min_contrast_z": float, "support_order_tol": float, "min_precedence": float}
 
 
 def parse(value: str, kind: type):

@@ -265,7 +265,7 @@ def test_failures_add_one_root_sample_each_weighted_like_the_successes():
 
 def test_failures_in_phase2_keep_the_stage_deterministic():
     eps = synthetic_episodes([[A], [B]], G, 8, n_failures=8, seed=1)
-    cfg = CausalDiscoveryConfig(M=4, scm_failures=True, reduce_shortcuts=True, score_order_tol=0.1, **TINY)
+    cfg = CausalDiscoveryConfig(M=4, scm_failures=True, reduce_shortcuts=True, support_order_tol=0.1, **TINY)
     g1 = CausalDiscovery(cfg, n_actions=4, seed=3)(eps.clone()).get_non_tensor(("causal", "graph"))
     g2 = CausalDiscovery(cfg, n_actions=4, seed=3)(eps.clone()).get_non_tensor(("causal", "graph"))
     assert torch.equal(g1.eta, g2.eta) and torch.equal(g1.depth, g2.depth)
@@ -295,7 +295,7 @@ def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
             obs[e, t, o], act[e, t], mask[e, t] = 1.0, a, True
     eps = TensorDict({"observation": obs, "action": act, "mask": mask,
                       "success": (torch.arange(E) < 6)[:, None].expand(E, 3)}, [E, 3])
-    cd = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, score_order_tol=None, **TINY), n_actions=4)
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, support_order_tol=None, **TINY), n_actions=4)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         g = cd(eps).get_non_tensor(("causal", "graph"))

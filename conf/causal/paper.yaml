@@ -7,5 +7,5 @@ score: attention
 attention_order: true
 reduce_shortcuts: false
 min_contrast: null
-score_order_tol: null
+support_order_tol: null
 min_precedence: null

@@ -107,10 +107,12 @@ class CausalDiscoveryConfig:
         min_contrast_z: the same rule on the contrast over its standard error (two binomial
             shares): an edge into the root needs a contrast above ``min_contrast_z`` standard
             errors (``None``: no such rule); both rules apply when both are set.
-        score_order_tol: Phase 3 keeps an edge cause → effect only if the cause's ranking value
-            (the ``score`` that picked the nodes) is at least the effect's minus this (edges into
-            the root are always kept); ``None``: no such rule. The attention order's analogue for
-            the support scores: a rare step cannot be the cause of a step every success holds.
+        support_order_tol: Phase 3 keeps an edge cause → effect only if the cause's support (the
+            share of successful episodes holding a similar step) is at least the effect's minus
+            this (edges into the root are always kept); ``None``: no such rule. A rare step cannot
+            be the cause of a step every success holds. Support, not contrast: a chain's early
+            steps are common in failures that got part of the way, so their contrast is lower
+            than their effects'.
         min_precedence: Phase 3 keeps an edge cause → effect only if, among the successful
             episodes holding both, the cause first occurs before the effect first does in at least
             this share of them (edges into the root are always kept); ``None``: no such rule. A
@@ -152,7 +154,7 @@ class CausalDiscoveryConfig:
     reduce_shortcuts: bool = True
     min_contrast: Optional[float] = 0.0
     min_contrast_z: Optional[float] = None
-    score_order_tol: Optional[float] = 0.1
+    support_order_tol: Optional[float] = 0.1
     min_precedence: Optional[float] = 0.9
 
     @property
@@ -277,8 +279,7 @@ class CausalDiscovery(TensorDictModuleBase):
         return out
 
     def _rank(self, uniq, D, steps, mask, fail_steps, fail_mask, info) -> torch.Tensor:
-        """The order in which greedy grouping walks the candidates ``uniq`` (attention ``D``), and
-        the ranking value of each candidate."""
+        """The order in which greedy grouping walks the candidates ``uniq`` (attention ``D``)."""
         order = torch.argsort(D, descending=True, stable=True)
         score = self.cfg.score
         if fail_steps.shape[0] == 0 and "contrast" in score:
@@ -286,14 +287,14 @@ class CausalDiscovery(TensorDictModuleBase):
             score = "support"
         info["score"] = score
         if score == "attention":
-            return order, D
+            return order
         value = self._support(uniq, steps, mask)
         if "contrast" in score:
             contrast = value - self._support(uniq, fail_steps, fail_mask)
             value = value + self.cfg.contrast_weight * contrast if score == "support_contrast" else contrast
         if score == "contrast_attention":
             value = value + self.cfg.attention_weight * D.clamp_min(0) / D.max().clamp_min(1e-12)
-        return order[torch.argsort(value[order], descending=True, stable=True)], value
+        return order[torch.argsort(value[order], descending=True, stable=True)]
 
     def _nodes(self, steps, lengths, scores, fail_steps, fail_mask, info):
         cfg = self.cfg
@@ -304,7 +305,7 @@ class CausalDiscovery(TensorDictModuleBase):
         goal_steps = steps[torch.arange(E), last]
         uniq, inv = torch.unique(steps[cand_mask], dim=0, return_inverse=True)
         D = torch.full((uniq.shape[0],), -1.0).scatter_reduce(0, inv, scores[cand_mask], "amax")
-        order, value = self._rank(uniq, D, steps, pos < lengths[:, None], fail_steps, fail_mask, info)
+        order = self._rank(uniq, D, steps, pos < lengths[:, None], fail_steps, fail_mask, info)
         ep = torch.arange(E)[:, None].expand(E, L)[cand_mask]
         pairs = torch.unique(inv * E + ep)  # distinct (step, episode) pairs
         support = torch.bincount(pairs // E, minlength=uniq.shape[0])
@@ -318,7 +319,6 @@ class CausalDiscovery(TensorDictModuleBase):
         root = g_uniq[int(torch.argmax(g_cnt))]
         node_steps = torch.cat([root[None], uniq[order][kept]], dim=0)
         node_scores = torch.cat([torch.tensor([float("inf")]), D[order][kept]])
-        info["_node_values"] = torch.cat([torch.tensor([float("inf")]), value[order][kept].float()])
         dict_order = torch.argsort(D, descending=True, stable=True)
         return node_steps, node_scores, (uniq[dict_order], D[dict_order])
 
@@ -445,8 +445,20 @@ class CausalDiscovery(TensorDictModuleBase):
                                  cfg.scm_batch, cfg.scm_struct_batch, generator=gen)
             fit = learner.fit(samples, cfg.T, cfg.F_s, cfg.Q_s, cfg.early_stop_tol)
             adjacency = edges_from_eta(learner.eta, cfg.phi_causal)
+            info["phase2_s"] = time.perf_counter() - t0
+            info.update(scm_samples=len(samples), scm_raw_samples=int(samples.count.sum()), **fit)
+            # Phase 3
+            t0 = time.perf_counter()
+            allowed = torch.ones(K, K, dtype=torch.bool)
+            if cfg.support_order_tol is not None or cfg.min_contrast is not None or cfg.min_contrast_z is not None:
+                p_s = self._support(node_steps, steps, mask)
+            if cfg.support_order_tol is not None:
+                allowed &= p_s[None, :] >= p_s[:, None] - cfg.support_order_tol
+            if cfg.min_precedence is not None:
+                allowed &= self._precedence(node, K) >= cfg.min_precedence
+            allowed[0] = True
             if (cfg.min_contrast is not None or cfg.min_contrast_z is not None) and fs.shape[0] > 0:
-                p_s, p_f = self._support(node_steps, steps, mask), self._support(node_steps, fs, fm)
+                p_f = self._support(node_steps, fs, fm)
                 contrast = p_s - p_f
                 low = torch.zeros(K, dtype=torch.bool)
                 if cfg.min_contrast is not None:
@@ -455,20 +467,8 @@ class CausalDiscovery(TensorDictModuleBase):
                     se = (p_s * (1 - p_s) / E + p_f * (1 - p_f) / fs.shape[0]).sqrt()
                     low |= (contrast <= 0) | (contrast <= cfg.min_contrast_z * se)
                 low[0] = False
-                root_edges = adjacency[0] & low
-                info["low_contrast_root_edges"] = int(root_edges.sum())
+                info["low_contrast_root_edges"] = int((adjacency[0] & low).sum())
                 adjacency[0] &= ~low
-            info["phase2_s"] = time.perf_counter() - t0
-            info.update(scm_samples=len(samples), scm_raw_samples=int(samples.count.sum()), **fit)
-            # Phase 3
-            t0 = time.perf_counter()
-            node_values = info.pop("_node_values")
-            allowed = torch.ones(K, K, dtype=torch.bool)
-            if cfg.score_order_tol is not None:
-                allowed &= node_values[None, :] >= node_values[:, None] - cfg.score_order_tol
-            if cfg.min_precedence is not None:
-                allowed &= self._precedence(node, K) >= cfg.min_precedence
-            allowed[0] = True
             if self.n_actions is not None:
                 n_obs = Dm - self.n_actions
                 actions = node_steps[:, n_obs:].argmax(-1)
