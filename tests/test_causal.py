@@ -301,7 +301,12 @@ def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
         g = cd(eps).get_non_tensor(("causal", "graph"))
     lab = list(zip(g.obs.argmax(-1).tolist(), g.actions.tolist()))
     a, x = lab.index(A), lab.index(X)
-    assert bool(g.adjacency[0, a]) and not bool(g.adjacency[0, x])
     assert cd.last_info["low_contrast_root_edges"] == 1
-    # X still reaches the goal through A (X -> A is an edge): it is in the tree, below A
-    assert int(g.depth[a]) == 1 and int(g.depth[x]) == 2
+    # X's edge into the root is dropped; the tree reaches X through A
+    assert not bool(g.adjacency[0, x]) and int(g.depth[a]) == 1 and int(g.depth[x]) == 2
+    off = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, support_order_tol=None, min_contrast=None,
+                                                **TINY), n_actions=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        g_off = off(eps.clone()).get_non_tensor(("causal", "graph"))
+    assert int(g_off.depth[x]) == 1  # without the rule X is a direct cause of the goal

@@ -100,8 +100,8 @@ class CausalDiscoveryConfig:
             a node's depth follows its longest chain of causes, not a shortcut edge to the goal.
         min_contrast: a node is a direct cause of the goal only if its contrast (the share of
             successful episodes holding a similar step minus the share of failed ones) exceeds
-            this; its edge into the root is dropped otherwise, and it may still reach the root
-            through other nodes (``None``: no such rule; without failed episodes the rule does
+            this; its edge into the root is dropped otherwise (from the graph's adjacency too),
+            and it may still reach the root through other nodes (``None``: no such rule; without failed episodes the rule does
             nothing). A step that failures hold as often as successes is no evidence of a cause of
             the goal. Logged per round as ``low_contrast_root_edges``.
         min_contrast_z: the same rule on the contrast over its standard error (two binomial
@@ -160,8 +160,9 @@ class CausalDiscoveryConfig:
     @property
     def uses_failures(self) -> bool:
         """Whether any rule reads failed episodes (the contrast scores, ``scm_failures``,
-        ``min_contrast``)."""
-        return "contrast" in self.score or self.scm_failures or self.min_contrast is not None
+        ``min_contrast``, ``min_contrast_z``)."""
+        return ("contrast" in self.score or self.scm_failures or self.min_contrast is not None
+                or self.min_contrast_z is not None)
 
     def __post_init__(self) -> None:
         check_choice("causal.score", self.score, SCORES)
@@ -186,6 +187,13 @@ class CausalDiscoveryConfig:
         if self.min_contrast is not None:
             check("causal.min_contrast", self.min_contrast, -1.0 <= self.min_contrast < 1.0,
                   "a number in [-1, 1) or null (no rule)")
+        for name in ("min_contrast_z", "support_order_tol"):
+            v = getattr(self, name)
+            if v is not None:
+                check(f"causal.{name}", v, v >= 0, "a number >= 0 or null (no rule)")
+        if self.min_precedence is not None:
+            check("causal.min_precedence", self.min_precedence, 0.0 <= self.min_precedence <= 1.0,
+                  "a number in [0, 1] or null (no rule)")
         check("causal.early_stop_tol", self.early_stop_tol, self.early_stop_tol >= 0, "a number >= 0")
 
 
