@@ -116,9 +116,17 @@ def test_unknown_nested_key():
 
 def test_defaults_follow_the_paper():
     cfg = _compose([])
-    assert cfg.algo.ent_coef == 0.001 and cfg.algo.n_steps == 2048 and cfg.algo.batch_size == 64
+    # the main job: short PPO rollouts, 10k frames, a round every 4k frames (docs/design.md, "The main job")
+    assert cfg.algo.n_steps == 256 and cfg.frames == 10000 and cfg.schedule.rebuild_every == 4000
+    assert cfg.algo.ent_coef == 0.001 and cfg.algo.batch_size == 64
     assert cfg.eval.episodes == 50
     assert (cfg.causal.T, cfg.causal.F_s, cfg.causal.Q_s, cfg.causal.phi_causal) == (10, 600, 600, 0.7)
+    paper = _compose(["experiment=table1/fl4x4"])  # the paper's setting: SB3's PPO, 5k frames
+    assert paper.algo.n_steps == 2048 and paper.frames == 5000 and paper.schedule.rebuild_every == 2000
+    assert _compose(["experiment=table1/fl4x4", "algo=ppo_small"]).algo.n_steps == 256
+    stage = _compose(["causal=paper"]).causal
+    assert stage.score == "attention" and stage.attention_order and not stage.reduce_shortcuts
+    assert stage.min_precedence is None and stage.support_order_tol is None and stage.min_contrast is None
 
 
 def test_every_config_file_ships_in_the_wheel():

@@ -92,7 +92,7 @@ class CausalDiscoveryConfig:
         scm_failures: Phase 2 also learns from the failed episodes: each adds one sample whose
             target is the root and whose target vector is zero ("no goal step"), with the
             latest earlier step of every node in its slots (docs/design.md, "Phase 2"). A step as
-            common before a failure's end as before a goal step then predicts neither, and its
+            common before a failure's end as it is before a goal step then predicts neither, and its
             edge to the goal loses the structural update. The failures' samples weigh as much
             in all as the successes' goal samples. Without failed episodes the flag does nothing.
         reduce_shortcuts: Phase 3 drops an edge when its cause still reaches its effect through
