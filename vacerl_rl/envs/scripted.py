@@ -1,8 +1,9 @@
 """Scripted solvers: known-good action sequences for tests and for seeding the success buffer.
 
-:func:`solve_blocked_rooms` plans on a copy of a reset :class:`BlockedRoomsEnv` (or MG-1's Key
-Corridor) with breadth-first search over (x, y, direction) and returns the actions that solve it:
-move the blocking ball, take the key, open the door, drop the key, pick up the target.
+:func:`solve_blocked_rooms` plans on a copy of a :class:`BlockedRoomsEnv` (MG-2 to MG-4) with
+breadth-first search over (x, y, direction) and returns the actions that solve it: move the blocking
+ball, take the key, open the door, drop the key, pick up the target. :func:`solve_key_corridor` does
+the same on MG-1's Key Corridor. :func:`random_episodes` gives failed episodes of a random policy.
 """
 
 from __future__ import annotations
@@ -163,14 +164,16 @@ def scripted_episodes(task: str, seeds: list[int], detour: int = 0):
     """Successful episodes of the scripted solver as a padded ``[E, L]`` TensorDict.
 
     Keys: ``"observation"``, ``"action"``, ``"mask"`` (the input of
-    :class:`~vacerl_rl.causal.CausalDiscovery`). One episode per seed of ``make_env(task, seed=s)``.
+    :class:`~vacerl_rl.causal.CausalDiscovery`) and ``"next_observation"``. One episode per seed of
+    ``make_env(task, seed=s)``.
 
     Args:
         task: a MiniGrid task id (``"MG-1"`` to ``"MG-4"``).
         seeds: env seeds.
         detour: before the plan, up to this many random turns and forward moves (their number
             uniform in ``[0, detour]``, drawn with ``torch.Generator().manual_seed(seed)``): the
-            long wandering successes of a late buffer.
+            long wandering successes of a late buffer. Walk and plan must fit in the task's
+            episode length, or the episode fails and this raises.
     """
     import torch
 
