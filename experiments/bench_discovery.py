@@ -65,19 +65,12 @@ LATE = {"mg1": ("MG-1", 20, 250, 500, 100), "mg2": ("MG-2", 70, 470, 500, 100)}
 
 def late_buffer(case: str):
     """A late buffer of MG-1 or MG-2 (see the module docstring) as one padded TensorDict."""
-    from vacerl_rl.envs.scripted import random_episodes, scripted_episodes
+    from vacerl_rl.envs.scripted import random_episodes, scripted_episodes, with_failures
 
     task, M, detour, n_succ, n_fail = LATE[case]
     succ = scripted_episodes(task, list(range(n_succ)), detour=detour)
-    succ["success"] = torch.ones(succ.batch_size, dtype=torch.bool)
     fail = random_episodes(task, list(range(10_000, 10_000 + n_fail)))
-    L = max(succ.batch_size[1], fail.batch_size[1])
-
-    def pad(td):
-        return td.apply(lambda x: torch.cat([x, x.new_zeros(x.shape[0], L - x.shape[1], *x.shape[2:])], 1),
-                        batch_size=[td.batch_size[0], L])
-
-    return torch.cat([pad(succ), pad(fail)], 0), M
+    return with_failures(succ, fail), M
 
 
 def graph_digest(graph) -> str:

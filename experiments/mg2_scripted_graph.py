@@ -15,11 +15,10 @@ import logging
 from pathlib import Path
 
 import torch
-from tensordict import TensorDict
 
 from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig
 from vacerl_rl.envs import MINIGRID_ACTIONS
-from vacerl_rl.envs.scripted import random_episodes, scripted_episodes
+from vacerl_rl.envs.scripted import random_episodes, scripted_episodes, with_failures
 
 from table1 import head_commit  # experiments/ is on sys.path when this runs as a script  # isort: skip
 
@@ -60,18 +59,6 @@ def ancestors(graph, i: int) -> set:
     return out
 
 
-def merge(succ: TensorDict, fail: TensorDict) -> TensorDict:
-    L = max(succ.batch_size[1], fail.batch_size[1])
-
-    def pad(td):
-        return td.apply(lambda x: torch.cat([x, x.new_zeros(x.shape[0], L - x.shape[1], *x.shape[2:])], 1),
-                        batch_size=[td.batch_size[0], L])
-
-    succ = succ.clone()
-    succ["success"] = torch.ones(succ.batch_size, dtype=torch.bool)
-    return torch.cat([pad(succ), pad(fail)], 0)
-
-
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=20, help="scripted successes (env seeds 0..)")
@@ -89,7 +76,7 @@ def main() -> None:
     torch.set_num_threads(1)
     eps = scripted_episodes("MG-2", list(range(args.episodes)))
     if args.failures:
-        eps = merge(eps, random_episodes("MG-2", list(range(1000, 1000 + args.failures))))
+        eps = with_failures(eps, random_episodes("MG-2", list(range(1000, 1000 + args.failures))))
     if args.delta:
         eps["observation"] = (eps["next_observation"] - eps["observation"]) * eps["mask"][..., None, None, None]
     del eps["next_observation"]

@@ -387,8 +387,9 @@ class CausalDiscovery(TensorDictModuleBase):
         mapped = node >= 0
         first.scatter_reduce_(1, node.clamp_min(0), torch.where(mapped, pos, L), "amin")
         held = first < L
-        both = (held[:, :, None] & held[:, None, :]).sum(0)
-        before = ((first[:, None, :] < first[:, :, None]) & held[:, :, None] & held[:, None, :]).sum(0)
+        pair = held[:, :, None] & held[:, None, :]  # [E, i, j]: the episode holds both
+        both = pair.sum(0)
+        before = ((first[:, None, :] < first[:, :, None]) & pair).sum(0)
         return torch.where(both > 0, before.float() / both.clamp_min(1), torch.zeros(K, K))
 
     def _with_failures(self, steps, node, fs, fm, node_steps):

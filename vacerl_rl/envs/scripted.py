@@ -11,7 +11,8 @@ from __future__ import annotations
 import copy
 from collections import deque
 
-__all__ = ["FROZENLAKE_4X4_SOLUTION", "solve_blocked_rooms", "solve_key_corridor", "scripted_episodes", "random_episodes", "pad_episodes"]
+__all__ = ["FROZENLAKE_4X4_SOLUTION", "solve_blocked_rooms", "solve_key_corridor", "scripted_episodes", "random_episodes", "pad_episodes",
+           "with_failures"]
 
 #: LEFT=0, DOWN=1, RIGHT=2, UP=3 on the 4x4 map SFFF/FHFH/FFFH/HFFG
 FROZENLAKE_4X4_SOLUTION = (1, 1, 2, 2, 1, 2)
@@ -185,22 +186,16 @@ def scripted_episodes(task: str, seeds: list[int], detour: int = 0):
         td = env.reset()
         g = torch.Generator().manual_seed(seed)
         wander = [int(a) for a in torch.randint(3, (int(torch.randint(detour + 1, (), generator=g)),), generator=g)]
-        steps = []
-        for a in wander:  # left, right, forward: nothing is picked up, dropped or opened
-            td["action"] = torch.tensor(a)
-            td = env.step(td)
-            steps.append(td.select("observation", "action", ("next", "observation")))
-            td = td["next"]
+        parts = []
+        if wander:  # left, right, forward: nothing is picked up, dropped or opened
+            parts.append(_play(env, td, iter(wander).__next__, len(wander)))
+            td = parts[-1][-1]["next"]
         unwrapped = env.base_env._env.unwrapped
         plan = solve_key_corridor(unwrapped) if task == "MG-1" else solve_blocked_rooms(unwrapped)
-        for a in plan:
-            td["action"] = torch.tensor(a)
-            td = env.step(td)
-            steps.append(td.select("observation", "action", ("next", "observation")))
-            td = td["next"]
-        if not bool(td["success"]):
+        parts.append(_play(env, td, iter(plan).__next__, len(plan)))
+        if not bool(parts[-1][-1]["next", "success"]):
             raise RuntimeError(f"the scripted plan did not solve {task} seed {seed}")
-        rollouts.append(torch.stack(steps))
+        rollouts.append(torch.cat(parts))
     return pad_episodes(rollouts)
 
 
@@ -225,21 +220,28 @@ def random_episodes(task: str, seeds: list[int], max_steps: int | None = None):
         env = make_env(task, seed=seed, max_steps=max_steps)
         n = int(env.action_spec.space.n)
         g = torch.Generator().manual_seed(seed)
-        td = env.reset()
-        steps = []
-        while True:
-            td["action"] = torch.randint(n, (), generator=g)
-            td = env.step(td)
-            steps.append(td.select("observation", "action", ("next", "observation")))
-            nxt = td["next"]
-            if bool(nxt["done"]):
-                break
-            td = nxt
-        if not bool(nxt["success"]):
-            rollouts.append(torch.stack(steps))
+        steps = _play(env, env.reset(), lambda: torch.randint(n, (), generator=g), None)
+        if not bool(steps[-1]["next", "success"]):
+            rollouts.append(steps)
     out = pad_episodes(rollouts)
     out["success"] = torch.zeros(out.batch_size, dtype=torch.bool)
     return out
+
+
+def _play(env, td, next_action, n: int | None):
+    """``env.rollout`` from ``td`` (no reset) with the actions ``next_action()`` returns, for ``n``
+    steps or (``None``) until the episode ends; the ``[T]`` steps as the rollout gives them."""
+    import torch
+    from tensordict.nn import TensorDictModule
+
+    def act(_obs):
+        a = next_action()
+        return a if isinstance(a, torch.Tensor) else torch.tensor(a)
+
+    policy = TensorDictModule(act, in_keys=["observation"], out_keys=["action"])
+    steps = env.rollout(n if n is not None else 1 << 30, policy, auto_reset=False, tensordict=td,
+                        break_when_any_done=True)
+    return steps
 
 
 def pad_episodes(rollouts: list):
@@ -249,9 +251,38 @@ def pad_episodes(rollouts: list):
     import torch
     from tensordict import TensorDict
 
+    rollouts = [r.select("observation", "action", ("next", "observation")) for r in rollouts]
     L = max(r.shape[0] for r in rollouts)
     out = torch.stack([r.apply(lambda x: torch.cat([x, x.new_zeros(L - x.shape[0], *x.shape[1:])]),
                                batch_size=[L]) for r in rollouts])
     mask = torch.arange(L)[None] < torch.tensor([r.shape[0] for r in rollouts])[:, None]
     return TensorDict({"observation": out["observation"], "action": out["action"],
                        "next_observation": out["next", "observation"], "mask": mask}, batch_size=[len(rollouts), L])
+
+
+def with_failures(successes, failures):
+    """Successful and failed ``[E, L]`` episode sets as one, padded to the wider of the two, with
+    ``"success"`` (``[E, L]``, per episode): the input of a
+    :class:`~vacerl_rl.causal.CausalDiscovery` that reads failed episodes.
+
+    Examples:
+        >>> from vacerl_rl.causal import synthetic_episodes
+        >>> s = synthetic_episodes([[(1, 0)]], (3, 2), 2, seed=0)
+        >>> f = synthetic_episodes([[(1, 0)]], (3, 2), 0, n_failures=3, noise_per_episode=(9, 9), seed=1)
+        >>> out = with_failures(s, f)
+        >>> out.batch_size, out["success"][:, 0].tolist()
+        (torch.Size([5, 9]), [True, True, False, False, False])
+    """
+    import torch
+
+    L = max(successes.batch_size[1], failures.batch_size[1])
+
+    def pad(td):
+        return td.apply(lambda x: torch.cat([x, x.new_zeros(x.shape[0], L - x.shape[1], *x.shape[2:])], 1),
+                        batch_size=[td.batch_size[0], L])
+
+    successes = successes.clone()
+    successes["success"] = torch.ones(successes.batch_size, dtype=torch.bool)
+    failures = failures.clone()
+    failures["success"] = torch.zeros(failures.batch_size, dtype=torch.bool)
+    return torch.cat([pad(successes), pad(failures)], 0)
