@@ -28,6 +28,7 @@ from vacerl_rl.algos.ddpg_her import DDPGHERConfig
 from vacerl_rl.algos.hac_agent import HACConfig
 from vacerl_rl.algos.ppo import PPOConfig
 from vacerl_rl.causal import CausalDiscoveryConfig
+from vacerl_rl.collectors import CollectorConfig
 from vacerl_rl.exploration import EXPLORATIONS, ScheduleConfig
 
 __all__ = [
@@ -112,6 +113,7 @@ class TrainConfig:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
     seed: int = 0
     frames: int = 5000
     device: str = "cpu"

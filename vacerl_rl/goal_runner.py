@@ -94,6 +94,9 @@ class GoalRunner(RunBase):
         build, methods = AGENTS[algo]
         if method not in methods:
             raise ValueError(f"algo={algo} takes exploration={' | '.join(methods)}, not {method!r}")
+        if cfg.collector.backend != "local":
+            raise ValueError(f"algo={algo} collects in the training process: collector.backend=local, "
+                             f"not {cfg.collector.backend!r} (the multi and ray backends are for algo=ppo)")
         super().__init__(cfg, run_dir)
         conf = self.conf
         t = conf.task

@@ -6,8 +6,9 @@ Top to bottom, for one run:
    appended, and an evaluation env on disjoint seeds without it;
 2. the PPO actor-critic and its :class:`~vacerl_rl.algos.ppo.PPOUpdater`;
 3. the exploration method (:mod:`vacerl_rl.exploration`, chosen by ``exploration=<name>``);
-4. a torchrl ``Collector``. A method with rounds first collects ``schedule.head_frames`` frames with
-   a random policy (counted in the budget, no update) and then runs a round every
+4. a torchrl collector (``collector.backend``: in this process, in worker processes or on Ray;
+   :mod:`vacerl_rl.collectors`). A method with rounds first collects ``schedule.head_frames`` frames
+   with a random policy (counted in the budget, no update) and then runs a round every
    ``schedule.rebuild_every`` frames;
 5. after every batch: the method observes it, PPO updates on ``r_env + r+``, the method's own update;
    evaluations and checkpoints on schedule;
@@ -15,7 +16,8 @@ Top to bottom, for one run:
 
 A checkpoint (every ``checkpoint.every`` frames, and on SIGINT/SIGTERM) holds every component's
 state, the collector's state and carried tensordict, the gym envs themselves (pickled) and the RNG
-states, so ``resume=<run dir>`` ends with the numbers an uninterrupted run gives.
+states, so ``resume=<run dir>`` ends with the numbers an uninterrupted run gives (with
+``collector.backend=local``; the workers of the other backends restart on fresh episodes).
 """
 
 from __future__ import annotations
@@ -27,12 +29,13 @@ import time
 from pathlib import Path
 
 from omegaconf import DictConfig
-from torchrl.collectors import Collector
+from torchrl.collectors import BaseCollector
 from torchrl.envs import EnvBase
 
 from vacerl_rl._run_base import CHECKPOINT, CHECKPOINT_FORMAT, EVAL_SEED_OFFSET, Interrupted, RunBase, pickle_env
 from vacerl_rl._torchrl_private import collector_carrier, set_collector_carrier, set_gym_env
 from vacerl_rl.algos.ppo import PPOUpdater, evaluate_policy, make_ppo_models
+from vacerl_rl.collectors import EpisodeIds, WorkerEnvFactory, make_collector, sync_policy_weights
 from vacerl_rl.envs import TASKS, make_env
 from vacerl_rl.exploration import RunContext, make_exploration
 
@@ -92,14 +95,17 @@ class Runner(RunBase):
         self.spec = TASKS[conf.task.id]
         self.max_steps = int(conf.task.max_steps or self.spec.max_steps)
         self.ppo_cfg = conf.algo
-        self.env = self._make_env(conf.seed, conf.algo.num_envs)
+        self.local = conf.collector.backend == "local"
+        # with the other backends the workers step their own envs; this one gives the specs
+        self.env = self._make_env(conf.seed, conf.algo.num_envs if self.local else 1)
+        self.episode_ids = None if self.local else EpisodeIds(conf.algo.num_envs)
         self.eval_env = self._make_env(conf.seed + EVAL_SEED_OFFSET)
         self.n_actions = int(self.env.action_spec.space.n)
         self.obs_shape = tuple(self.env.observation_spec["observation"].shape[len(self.env.batch_size):])
         self.actor, self.critic = make_ppo_models(self.env, self.spec.obs_kind, self.ppo_cfg.hidden)
         self.updater = PPOUpdater(self.actor, self.critic, self.ppo_cfg, generator=self.generator)
         self.exploration = make_exploration(conf.exploration, self._context())
-        if self.exploration.transform is not None:
+        if self.exploration.transform is not None and self.local:
             self.env.append_transform(self.exploration.transform)
         self.frames = 0
         self.train_success_episodes = 0
@@ -108,11 +114,32 @@ class Runner(RunBase):
         self.next_checkpoint = conf.checkpoint.every if conf.checkpoint.every > 0 else None
 
     # ------------------------------------------------------------------ building blocks
-    def _make_env(self, seed: int, num_envs: int = 1) -> EnvBase:
+    def _env_kwargs(self) -> dict:
         t = self.conf.task
-        return make_env(t.id, seed=seed, noisy_tv=t.noisy_tv, minihack_obs_key=t.minihack_obs_key,
-                        downsample=t.downsample, max_steps=t.max_steps, device=self.conf.device,
-                        num_envs=num_envs)
+        return dict(noisy_tv=t.noisy_tv, minihack_obs_key=t.minihack_obs_key, downsample=t.downsample,
+                    max_steps=t.max_steps, device=self.conf.device)
+
+    def _make_env(self, seed: int, num_envs: int = 1) -> EnvBase:
+        return make_env(self.conf.task.id, seed=seed, num_envs=num_envs, **self._env_kwargs())
+
+    def _make_collector(self) -> BaseCollector:
+        """The collector of ``collector.backend`` for the frames still to collect: workers ``i``
+        (``multi``, ``ray``) step ``make_env(seed + i)`` and the exploration transform is their
+        ``postproc``; ``local`` steps :attr:`env`, the transform appended."""
+        conf = self.conf
+        fpb = self.ppo_cfg.n_steps * self.ppo_cfg.num_envs
+        head = conf.schedule.head_frames if self.exploration.uses_rounds else 0
+        if self.local:
+            collector = make_collector(conf.collector, policy=self.actor, frames_per_batch=fpb, total_frames=conf.frames,
+                                       init_random_frames=head, env=self.env)
+            collector.set_seed(conf.seed)
+            return collector
+        workers = [WorkerEnvFactory(make_env, conf.seed + i, conf.torch_threads, task=conf.task.id, **self._env_kwargs())
+                   for i in range(self.ppo_cfg.num_envs)]
+        left = conf.frames - self.frames
+        random_left = max(head - self.frames, 0)
+        return make_collector(conf.collector, policy=self.actor, frames_per_batch=fpb, total_frames=left,
+                              init_random_frames=random_left, worker_envs=workers, postproc=self.exploration.transform)
 
     def _context(self) -> RunContext:
         """What the exploration method reads of this run; the stage's ``mode`` defaults by task
@@ -143,38 +170,49 @@ class Runner(RunBase):
         """Everything with a ``state_dict``: a checkpoint is a loop over these."""
         return {"actor": self.actor, "critic": self.critic, "ppo": self.updater, "exploration": self.exploration}
 
-    def save_checkpoint(self, collector: Collector) -> Path:
-        """Writes ``checkpoint.pt``: the components, the collector's state and carried tensordict,
-        the gym envs (pickled)."""
+    def save_checkpoint(self, collector: BaseCollector) -> Path:
+        """Writes ``checkpoint.pt``: the components, the gym envs (pickled) and, with
+        ``collector.backend=local``, the collector's state and carried tensordict."""
+        own = {"collector": None, "carrier": None, "train_env": None, "episode_ids": None}
+        if self.local:
+            own = {"collector": collector.state_dict(), "carrier": collector_carrier(collector).clone(),
+                   "train_env": pickle_env(self.env)}
+        else:
+            own["episode_ids"] = self.episode_ids.state_dict()
         return self._write_checkpoint(
             {"frames": self.frames, "train_success_episodes": self.train_success_episodes,
              "next_round": self.next_round, "next_eval": self.next_eval, "next_checkpoint": self.next_checkpoint},
-            {"collector": collector.state_dict(), "carrier": collector_carrier(collector).clone(),
-             "train_env": pickle_env(self.env), "eval_env": pickle_env(self.eval_env)})
+            {**own, "eval_env": pickle_env(self.eval_env)})
 
-    def load_checkpoint(self, collector: Collector) -> None:
+    def load_checkpoint(self) -> BaseCollector:
+        """Restores ``checkpoint.pt`` and returns the collector that goes on from it."""
         state = self._read_checkpoint()
+        if self.local != (state["collector"] is not None):
+            raise ValueError(f"{self.run_dir} was checkpointed with another collector.backend than "
+                             f"{self.conf.collector.backend!r}: resume it with the backend it ran with")
+        collector = self._make_collector()  # before the envs are restored: it seeds and resets them
         for env, blob in ((self.env, state["train_env"]), (self.eval_env, state["eval_env"])):
             if blob is not None:
                 set_gym_env(env, pickle.loads(blob))
-        collector.load_state_dict(state["collector"])
-        if state["train_env"] is not None:
-            set_collector_carrier(collector, state["carrier"])
+        if self.local:
+            collector.load_state_dict(state["collector"])
+            if state["train_env"] is not None:
+                set_collector_carrier(collector, state["carrier"])
+        else:
+            self.episode_ids.load_state_dict(state["episode_ids"])
+            self.episode_ids.restart()  # fresh episodes: an episode cut by the interruption never completes
+            log.warning("collector.backend=%s: the resumed workers start fresh episodes", self.conf.collector.backend)
         self._set_rng_state(state["rng"])
         log.info("resumed %s at %d frames", self.run_dir, self.frames)
+        return collector
 
     # ------------------------------------------------------------------ loop
     def train(self, resume: bool = False) -> dict:
         conf = self.conf
         total = conf.frames
-        fpb = self.ppo_cfg.n_steps * self.ppo_cfg.num_envs
         head = conf.schedule.head_frames if self.exploration.uses_rounds else 0
-        collector = Collector(self.env, self.actor, frames_per_batch=fpb, total_frames=total,
-                              init_random_frames=head or None)
-        collector.set_seed(conf.seed)
         self._t0 = time.perf_counter()
-        if resume:
-            self.load_checkpoint(collector)
+        collector = self.load_checkpoint() if resume else self._make_collector()
         bar = None
         if conf.logger.progress:
             from tqdm.auto import tqdm
@@ -187,6 +225,8 @@ class Runner(RunBase):
         interrupted = False
         try:
             for batch in collector:
+                if self.episode_ids is not None:
+                    batch = self.episode_ids(batch)
                 n = batch.numel()
                 random_batch = self.frames < head
                 self.frames += n
@@ -194,6 +234,7 @@ class Runner(RunBase):
                 self.exploration.observe(batch)
                 if not random_batch:
                     stats = self.updater.update(batch)
+                    sync_policy_weights(collector, self.actor)
                     stats.update(self.exploration.after_update(batch))
                     if self.exploration.transform is not None:
                         stats["intrinsic_reward"] = float(batch["next", "intrinsic_reward"].mean())

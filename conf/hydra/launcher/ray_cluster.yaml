@@ -1,4 +1,4 @@
-# Ray launcher (pip install .[ray]): vacerl-train -m hydra/launcher=ray_cluster seed=0,1,2
+# Ray launcher (pip install .[ray-launcher]): vacerl-train -m hydra/launcher=ray_cluster seed=0,1,2
 defaults:
   - ray
 ray:
