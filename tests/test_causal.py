@@ -201,6 +201,35 @@ def test_phase1_length_buckets_cover_each_episode_once_and_cut_padding():
     assert [b.tolist() for b in first] != [b.tolist() for b in second]
 
 
+def test_phase1_max_episodes_bounds_an_epoch_and_leaves_small_buffers_as_they_were(monkeypatch):
+    import vacerl_rl.causal.attention as attention
+
+    g = torch.Generator().manual_seed(0)
+    steps = torch.randn(40, 30, 12, generator=g)
+    lengths = torch.randint(2, 31, (40,), generator=g)
+
+    def trained(max_episodes, seen=None):
+        torch.manual_seed(0)
+        tf = attention.StepTransformer(12, max_len=30)
+        if seen is not None:
+            real = tf.forward
+            monkeypatch.setattr(tf, "forward", lambda src, pad: (seen.append(src.shape[0]), real(src, pad))[1])
+        losses = attention.train_step_transformer(tf, steps, lengths, 3, 8, 1e-3, torch.Generator().manual_seed(1),
+                                                  max_episodes=max_episodes)
+        return losses, [p.detach().clone() for p in tf.parameters()]
+
+    # a buffer no larger than the cap trains exactly as without it
+    for cap in (40, 100):
+        a, b = trained(None), trained(cap)
+        assert a[0] == b[0] and all(torch.equal(x, y) for x, y in zip(a[1], b[1]))
+    # a larger buffer: each epoch sees exactly `cap` episodes, in batches of at most 8
+    seen = []
+    trained(12, seen)
+    assert sum(seen) == 3 * 12 and max(seen) <= 8
+    with pytest.raises(ValueError, match="causal.tf_max_episodes=0"):
+        CausalDiscoveryConfig(tf_max_episodes=0)
+
+
 def test_phase1_length_buckets_leave_attention_scores_per_episode():
     from vacerl_rl.causal.attention import StepTransformer, attention_scores
 

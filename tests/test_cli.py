@@ -34,6 +34,22 @@ def test_cli_smoke(tmp_path, task, extra):
     assert header[:4] == ["frames", "eval_return", "eval_success", "fps"]
 
 
+def test_cli_smoke_of_the_mg4_preset(tmp_path):
+    """The MG-4 row (50M frames on a cluster) for 1,024 frames: its preset composes with the paper's
+    appendix settings, builds the three-room env and runs VACERL's head and one round (no success
+    yet, so the round says so and the run goes on)."""
+    out = tmp_path / "run"
+    r = _train(["experiment=table1/mg4", "exploration=vacerl", "frames=1024", "algo.n_steps=256",
+                "schedule.head_frames=512", "eval.episodes=1", "task.max_steps=300", "logger.progress=false",
+                f"hydra.run.dir={out}"], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["task"] == "MG-4" and s["frames"] == 1024 and s["rounds"] == 1
+    cfg = (out / ".hydra" / "config.yaml").read_text()
+    assert "M: 110" in cfg and "rebuild_every: 10000000" in cfg
+    assert "no successful episode yet" in (out / "train.log").read_text()
+
+
 def test_cli_stopped_run_exits_cleanly_and_resumes(tmp_path):
     out = tmp_path / "run"
     base = ["task=FL-4x4", "exploration=none", "algo.n_steps=128", "frames=512", "eval.episodes=2",

@@ -120,11 +120,15 @@ def _batches(src_len: torch.Tensor, batch_size: int, length_buckets: bool,
 
 def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths: torch.Tensor,
                            epochs: int, batch_size: int, lr: float,
-                           generator: torch.Generator | None = None, length_buckets: bool = True) -> list[float]:
+                           generator: torch.Generator | None = None, length_buckets: bool = True,
+                           max_episodes: int | None = None) -> list[float]:
     """Trains on all episodes in shuffled padded mini-batches; returns the mean loss per epoch.
 
     ``length_buckets``: mini-batches of episodes of similar length (see :func:`_batches`; False
     gives the uniformly shuffled batches of releases before it, and their numbers).
+    ``max_episodes``: with more episodes than this, each epoch trains on a uniform draw of this many
+    (without replacement, from ``generator``), so an epoch's cost stops growing with the buffer;
+    with fewer, every episode, and the same numbers as without it.
     """
     src, pad, target = _sources(steps, lengths)
     src_len = (~pad).sum(-1)
@@ -134,7 +138,12 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
     losses = []
     for _ in range(epochs):
         total = 0.0
-        for idx in _batches(src_len, batch_size, length_buckets, generator):
+        if max_episodes is not None and n > max_episodes:
+            chosen = torch.randperm(n, generator=generator)[:max_episodes]
+            batches = [chosen[i] for i in _batches(src_len[chosen], batch_size, length_buckets, generator)]
+        else:
+            chosen, batches = None, _batches(src_len, batch_size, length_buckets, generator)
+        for idx in batches:
             width = int(src_len[idx].max())
             pred = model(src[idx, :width], pad[idx, :width])
             loss = nn.functional.mse_loss(pred, target[idx])
@@ -142,7 +151,7 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
             loss.backward()
             opt.step()
             total += float(loss.detach()) * idx.numel()
-        losses.append(total / n)
+        losses.append(total / (n if chosen is None else chosen.numel()))
     model.eval()
     return losses
 

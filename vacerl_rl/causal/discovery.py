@@ -48,6 +48,9 @@ class CausalDiscoveryConfig:
         tf_batch: episodes per StepTransformer mini-batch.
         tf_length_buckets: mini-batches of episodes of similar length, so a batch pads to its own
             length (False: uniformly shuffled batches; same epochs either way).
+        tf_max_episodes: with more successful episodes than this, each epoch trains on a uniform
+            draw of this many, so Phase 1's cost stops growing with the buffer (``None``: every
+            episode; docs/design.md, "Speed").
         attention_source: ``"decoder"`` (cross-attention from the query; the default, see
             docs/design.md) or
             ``"encoder"`` (last encoder layer, from the last real position).
@@ -128,6 +131,7 @@ class CausalDiscoveryConfig:
     tf_epochs: int = 20
     tf_batch: int = 32
     tf_length_buckets: bool = True
+    tf_max_episodes: Optional[int] = None
     attention_source: str = "decoder"
     lr_delta: float = 5e-3
     lr_eta: float = 5e-3
@@ -177,6 +181,9 @@ class CausalDiscoveryConfig:
                      "min_support", "encode_above", "encode_dim"):
             v = getattr(self, name)
             check(f"causal.{name}", v, int(v) >= 1, "an integer >= 1")
+        if self.tf_max_episodes is not None:
+            check("causal.tf_max_episodes", self.tf_max_episodes, int(self.tf_max_episodes) >= 1,
+                  "an integer >= 1, or null (every episode)")
         for name in ("F_s", "Q_s"):
             v = getattr(self, name)
             check(f"causal.{name}", v, int(v) >= 0, "an integer >= 0")
@@ -431,7 +438,7 @@ class CausalDiscovery(TensorDictModuleBase):
             if self._tf is None or not cfg.warm_start or self._tf.embed.in_features != Dm or self._tf.max_len < L:
                 self._tf = StepTransformer(Dm, max_len=max(L, 1))
             losses = train_step_transformer(self._tf, steps, lengths, cfg.tf_epochs, cfg.tf_batch, cfg.lr_tf, gen,
-                                            cfg.tf_length_buckets)
+                                            cfg.tf_length_buckets, cfg.tf_max_episodes)
             scores = attention_scores(self._tf, steps, lengths, source=cfg.attention_source,
                                       length_buckets=cfg.tf_length_buckets)
             node_steps, node_scores, dictionary = self._nodes(steps, lengths, scores, *failures, info)
