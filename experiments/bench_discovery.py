@@ -20,6 +20,8 @@ failure store holds, at the task's M (20, 70); the round's graph is printed as a
 faster path can be checked to leave it unchanged:
 
     python experiments/bench_discovery.py --case mg1
+    python experiments/bench_discovery.py --case mg1 --tf-max-episodes 64 --scm-hidden 128   # the speed options
+    python experiments/bench_discovery.py --scm-steps 512 256 128 64     # Phase 2's step time per MLP width
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import math
 import resource
 import statistics
 import time
+from pathlib import Path
 
 import torch
 
@@ -113,6 +116,34 @@ def phase1_buckets(epochs: int, reps: int) -> None:
              plain / bucketed)
 
 
+def scm_steps(hiddens: list[int], steps: int = 200) -> None:
+    """Seconds per Phase 2 functional and structural step at each ``scm_hidden``, in this process,
+    on merged samples shaped like the late MG-1 buffer's (M 20, 153-dim steps, 7,620 samples, half
+    the slots filled), with the ratio to the first width."""
+    from vacerl_rl.causal.scm import SCMLearner, SCMSamples
+
+    g = torch.Generator().manual_seed(0)
+    M, D, S, U = 20, 153, 7620, 3000
+    filled = torch.rand(S, M, generator=g) < 0.5
+    s = SCMSamples(vectors=torch.randn(U, D, generator=g), target_node=torch.randint(0, M, (S,), generator=g),
+                   target_id=torch.randint(0, U, (S,), generator=g),
+                   slot_id=torch.where(filled, torch.randint(0, U, (S, M), generator=g), torch.full((S, M), -1)),
+                   count=torch.randint(1, 5, (S,), generator=g).float())
+    base = None
+    for hidden in hiddens:
+        learner = SCMLearner(M, D, hidden=hidden, generator=torch.Generator().manual_seed(0))
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            learner.functional_step(s)
+        t1 = time.perf_counter()
+        for _ in range(steps):
+            learner.structural_step(s)
+        f, q = (t1 - t0) / steps, (time.perf_counter() - t1) / steps
+        base = base or f + q
+        log.info("scm_hidden %d: functional %.2f ms, structural %.2f ms a step; one alternation at F_s = Q_s = 600 "
+                 "%.1f s; %.2fx the first width's time", hidden, f * 1e3, q * 1e3, 600 * (f + q), (f + q) / base)
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--case", choices=["a", "b", *LATE], default="a")
@@ -121,15 +152,29 @@ def main() -> None:
     p.add_argument("--phase1-buckets", action="store_true", help="Phase 1 alone on case (c), buckets against none")
     p.add_argument("--epochs", type=int, default=2, help="StepTransformer epochs for --phase1-buckets")
     p.add_argument("--reps", type=int, default=2, help="interleaved pairs for --phase1-buckets")
+    p.add_argument("--tf-max-episodes", type=int, default=None, help="causal.tf_max_episodes (default: every episode)")
+    p.add_argument("--scm-hidden", type=int, default=512, help="causal.scm_hidden")
+    p.add_argument("--buffer-cache", type=Path, default=None,
+                   help="--case mg1 | mg2: load the late buffer from this file, or build it and save it there")
+    p.add_argument("--scm-steps", type=int, nargs="+", default=None, metavar="HIDDEN",
+                   help="time Phase 2's steps at these scm_hidden widths instead of a round")
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(args.threads)
+    if args.scm_steps:
+        scm_steps(args.scm_steps)
+        return
     if args.phase1_buckets:
         phase1_buckets(args.epochs, args.reps)
         return
     if args.case in LATE:
         t0 = time.perf_counter()
-        eps, M = late_buffer(args.case)
+        if args.buffer_cache is not None and args.buffer_cache.exists():
+            eps, M = torch.load(args.buffer_cache, weights_only=False)
+        else:
+            eps, M = late_buffer(args.case)
+            if args.buffer_cache is not None:
+                torch.save((eps, M), args.buffer_cache)
         n_actions, mode = 6, "obs_cos"
         lengths = eps["mask"].sum(-1).float()
         log.info("case %s: %d episodes (%d failed), %.0f-%.0f steps (median %.0f), made in %.0fs", args.case,
@@ -137,7 +182,9 @@ def main() -> None:
                  lengths.median(), time.perf_counter() - t0)
     else:
         eps, n_actions, mode, M = buffer(args.case)
-    cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600), n_actions, seed=0)
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600,
+                                               tf_max_episodes=args.tf_max_episodes, scm_hidden=args.scm_hidden),
+                         n_actions, seed=0)
     t0 = time.perf_counter()
     cd(eps)
     wall = time.perf_counter() - t0

@@ -68,6 +68,7 @@ def main() -> None:
     p.add_argument("--F_s", type=int, default=600)
     p.add_argument("--Q_s", type=int, default=600)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scm-hidden", type=int, default=None, help="causal.scm_hidden (default: the config's)")
     p.add_argument("--delta", action="store_true",
                    help="steps as what the action changed: the next view minus this one, with the action")
     p.add_argument("--out", default="experiments/results")
@@ -82,6 +83,8 @@ def main() -> None:
     del eps["next_observation"]
     cfg = CausalDiscoveryConfig(M=args.M, mode="obs_cos", T=args.T, F_s=args.F_s, Q_s=args.Q_s,
                                 action_names=list(MINIGRID_ACTIONS))
+    if args.scm_hidden is not None:
+        cfg.scm_hidden = args.scm_hidden
     cd = CausalDiscovery(cfg, n_actions=len(MINIGRID_ACTIONS), seed=args.seed)
     cd(eps)
     g = cd.graph
@@ -97,6 +100,7 @@ def main() -> None:
              for name, (a, o) in KEY_STEPS.items()}
     cmd = (f"python experiments/mg2_scripted_graph.py --episodes {args.episodes} --failures {args.failures} "
            f"--M {args.M} --T {args.T} --F_s {args.F_s} --Q_s {args.Q_s} --seed {args.seed}"
+           + (f" --scm-hidden {args.scm_hidden}" if args.scm_hidden is not None else "")
            + (" --delta" if args.delta else "") + (f" --out {args.out}" if args.out != "experiments/results" else ""))
     info = cd.last_info
     lines = ["# MG-2: the graph of scripted successes and random failures", "", f"Command: `{cmd}`",

@@ -140,7 +140,7 @@ class CausalDiscoveryConfig:
     Q_s: int = 600
     H: int = 20
     sparsity: float = 0.05
-    scm_hidden: int = 512
+    scm_hidden: int = 128
     scm_batch: int = 256
     scm_struct_batch: int = 64
     attention_order: bool = False

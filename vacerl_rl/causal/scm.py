@@ -5,16 +5,16 @@ Samples come from the buffer B*: a sample is a position t of an episode whose st
 vector of the latest earlier step of node j in that episode and a presence bit; slot j is multiplied
 by the sampled edge ``G[i, j]``.
 
-Slot encoding. A dense input of M slots × (D + 1) values makes the first layer cost ``M·D·512`` per
+Slot encoding. A dense input of M slots × (D + 1) values makes the first layer cost ``M·D·h`` (h the hidden width) per
 sample. The first layer is linear, so it is factorised as ``W_in · Σ_j m_j v_j + Σ_j m_j E_j`` (a
 shared projection of the summed visible step vectors plus a learned embedding of each visible
 node), with ``m_j = G[i, j] · present_j``: the model still sees which nodes are visible and what
-they contained, at ``D·512 + M·512`` per sample. The sum itself is one ``embedding_bag`` over the
+they contained, at ``D·h + M·h`` per sample. The sum itself is one ``embedding_bag`` over the
 table of distinct step vectors, weighted by ``m``, so the ``[samples, M, D]`` slot tensor is never
 built. Identical samples (same target, same slot contents: the rule for exact-match nodes) are
 merged with a count that weights them.
 
-The functional model is one MLP shared by all nodes (3 layers, hidden 512), not told the target's
+The functional model is one MLP shared by all nodes (3 layers, hidden 128), not told the target's
 node index. The structural update is the paper's with a normalised likelihood:
 ``η_ij ← η_ij − β Σ_h (σ(η_ij) − G^(h)_ij) w^(h)``, ``w^(h) = softmax_h(−L^(h))`` with ``L`` the
 Gaussian negative log-likelihood (summed squared error over ``2·noise_var``), averaged over the samples whose
@@ -112,7 +112,7 @@ class SlotMLP(nn.Module):
         torch.Size([5, 20])
     """
 
-    def __init__(self, step_dim: int, num_nodes: int, hidden: int = 512) -> None:
+    def __init__(self, step_dim: int, num_nodes: int, hidden: int = 128) -> None:
         super().__init__()
         self.w_in = nn.Linear(step_dim, hidden)
         self.node_embed = nn.Parameter(torch.randn(num_nodes, hidden) * (1.0 / num_nodes ** 0.5))
@@ -175,7 +175,7 @@ class SCMLearner:
     """
 
     def __init__(self, num_nodes: int, step_dim: int, lr_delta: float = 5e-3, lr_eta: float = 5e-3,
-                 H: int = 20, sparsity: float = 0.05, hidden: int = 512, batch_size: int = 256,
+                 H: int = 20, sparsity: float = 0.05, hidden: int = 128, batch_size: int = 256,
                  struct_batch_size: int = 64,
                  generator: torch.Generator | None = None, noise_var: float = 0.05) -> None:
         self.M, self.D = num_nodes, step_dim
