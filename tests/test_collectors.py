@@ -89,7 +89,7 @@ def test_worker_env_factory_seeds_the_env_and_the_worker_generator():
 
 
 def test_bad_backend_and_combinations_are_refused(tmp_path, monkeypatch):
-    with pytest.raises(ValueError, match=r"collector.backend='spark'.*local \| multi \| ray"):
+    with pytest.raises(ValueError, match=r"collector.backend='spark' is not valid; valid: local, multi, ray"):
         Runner(_cfg(["collector.backend=spark"]), tmp_path / "a")
     with pytest.raises(ValueError, match="collector.cpus_per_worker"):
         CollectorConfig(backend="ray", cpus_per_worker=0)

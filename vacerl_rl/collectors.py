@@ -29,7 +29,7 @@ import torch
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import EnvBase, Transform
 
-from vacerl_rl._checks import check
+from vacerl_rl._checks import check, check_choice
 
 __all__ = ["BACKENDS", "CollectorConfig", "EpisodeIds", "WorkerEnvFactory", "make_collector", "sync_policy_weights"]
 
@@ -50,6 +50,14 @@ class CollectorConfig:
             local Ray instance.
         ray_num_cpus: CPUs of the local Ray instance (``None``: Ray's default, every core).
         cpus_per_worker: CPUs Ray reserves for each remote collector.
+
+    Examples:
+        >>> CollectorConfig(backend="ray", ray_num_cpus=4).backend
+        'ray'
+        >>> CollectorConfig(backend="spark")
+        Traceback (most recent call last):
+        ...
+        ValueError: collector.backend='spark' ...
     """
 
     backend: str = "local"
@@ -58,7 +66,7 @@ class CollectorConfig:
     cpus_per_worker: float = 1.0
 
     def __post_init__(self) -> None:
-        check("collector.backend", self.backend, self.backend in BACKENDS, " | ".join(BACKENDS))
+        check_choice("collector.backend", self.backend, BACKENDS)
         check("collector.cpus_per_worker", self.cpus_per_worker, self.cpus_per_worker > 0, "a number > 0")
         if self.ray_num_cpus is not None:
             check("collector.ray_num_cpus", self.ray_num_cpus, int(self.ray_num_cpus) >= 1, "an integer >= 1, or null")
@@ -172,6 +180,14 @@ def make_collector(
 
     Returns:
         A ``Collector``, ``MultiSyncCollector`` or ``RayCollector``.
+
+    Examples:
+        >>> from vacerl_rl.envs import make_env
+        >>> collector = make_collector(CollectorConfig(), policy=None, frames_per_batch=64, total_frames=128,
+        ...                            env=make_env("FL-4x4", seed=0))
+        >>> next(iter(collector)).shape
+        torch.Size([64])
+        >>> collector.shutdown()
     """
     random_frames = int(init_random_frames) or None
     if cfg.backend == "local":
