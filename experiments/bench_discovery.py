@@ -153,7 +153,7 @@ def main() -> None:
     p.add_argument("--epochs", type=int, default=2, help="StepTransformer epochs for --phase1-buckets")
     p.add_argument("--reps", type=int, default=2, help="interleaved pairs for --phase1-buckets")
     p.add_argument("--tf-max-episodes", type=int, default=None, help="causal.tf_max_episodes (default: every episode)")
-    p.add_argument("--scm-hidden", type=int, default=512, help="causal.scm_hidden")
+    p.add_argument("--scm-hidden", type=int, default=None, help="causal.scm_hidden (default: the config's)")
     p.add_argument("--buffer-cache", type=Path, default=None,
                    help="--case mg1 | mg2: load the late buffer from this file, or build it and save it there")
     p.add_argument("--scm-steps", type=int, nargs="+", default=None, metavar="HIDDEN",
@@ -182,8 +182,9 @@ def main() -> None:
                  lengths.median(), time.perf_counter() - t0)
     else:
         eps, n_actions, mode, M = buffer(args.case)
+    options = {"scm_hidden": args.scm_hidden} if args.scm_hidden is not None else {}
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600,
-                                               tf_max_episodes=args.tf_max_episodes, scm_hidden=args.scm_hidden),
+                                               tf_max_episodes=args.tf_max_episodes, **options),
                          n_actions, seed=0)
     t0 = time.perf_counter()
     cd(eps)
