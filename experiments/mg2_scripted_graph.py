@@ -81,10 +81,9 @@ def main() -> None:
     if args.delta:
         eps["observation"] = (eps["next_observation"] - eps["observation"]) * eps["mask"][..., None, None, None]
     del eps["next_observation"]
+    options = {"scm_hidden": args.scm_hidden} if args.scm_hidden is not None else {}
     cfg = CausalDiscoveryConfig(M=args.M, mode="obs_cos", T=args.T, F_s=args.F_s, Q_s=args.Q_s,
-                                action_names=list(MINIGRID_ACTIONS))
-    if args.scm_hidden is not None:
-        cfg.scm_hidden = args.scm_hidden
+                                action_names=list(MINIGRID_ACTIONS), **options)
     cd = CausalDiscovery(cfg, n_actions=len(MINIGRID_ACTIONS), seed=args.seed)
     cd(eps)
     g = cd.graph

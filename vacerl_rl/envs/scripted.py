@@ -239,9 +239,8 @@ def _play(env, td, next_action, n: int | None):
         return a if isinstance(a, torch.Tensor) else torch.tensor(a)
 
     policy = TensorDictModule(act, in_keys=["observation"], out_keys=["action"])
-    steps = env.rollout(n if n is not None else 1 << 30, policy, auto_reset=False, tensordict=td,
-                        break_when_any_done=True)
-    return steps
+    return env.rollout(n if n is not None else 1 << 30, policy, auto_reset=False, tensordict=td,
+                       break_when_any_done=True)
 
 
 def pad_episodes(rollouts: list):
@@ -249,12 +248,11 @@ def pad_episodes(rollouts: list):
     one padded ``[E, L]`` TensorDict with ``"observation"``, ``"action"``, ``"next_observation"``
     and ``"mask"``."""
     import torch
-    from tensordict import TensorDict
+    from tensordict import TensorDict, pad_sequence
 
     rollouts = [r.select("observation", "action", ("next", "observation")) for r in rollouts]
-    L = max(r.shape[0] for r in rollouts)
-    out = torch.stack([r.apply(lambda x: torch.cat([x, x.new_zeros(L - x.shape[0], *x.shape[1:])]),
-                               batch_size=[L]) for r in rollouts])
+    out = pad_sequence(rollouts)  # zeros after each episode's end: [E, L]
+    L = out.batch_size[1]
     mask = torch.arange(L)[None] < torch.tensor([r.shape[0] for r in rollouts])[:, None]
     return TensorDict({"observation": out["observation"], "action": out["action"],
                        "next_observation": out["next", "observation"], "mask": mask}, batch_size=[len(rollouts), L])
@@ -274,12 +272,12 @@ def with_failures(successes, failures):
         (torch.Size([5, 9]), [True, True, False, False, False])
     """
     import torch
+    from tensordict import pad as pad_td
 
     L = max(successes.batch_size[1], failures.batch_size[1])
 
-    def pad(td):
-        return td.apply(lambda x: torch.cat([x, x.new_zeros(x.shape[0], L - x.shape[1], *x.shape[2:])], 1),
-                        batch_size=[td.batch_size[0], L])
+    def pad(td):  # zeros after the last step, to L steps
+        return pad_td(td, [0, 0, 0, L - td.batch_size[1]])
 
     successes = successes.clone()
     successes["success"] = torch.ones(successes.batch_size, dtype=torch.bool)
