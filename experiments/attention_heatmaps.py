@@ -27,9 +27,7 @@ import torch  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
 from vacerl_rl._torchrl_private import gym_env  # noqa: E402
-from vacerl_rl.causal import CausalDiscoveryConfig  # noqa: E402
-from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer  # noqa: E402
-from vacerl_rl.causal.steps import step_vectors  # noqa: E402
+from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig  # noqa: E402
 from vacerl_rl.envs import MINIGRID_ACTIONS, make_env  # noqa: E402
 from vacerl_rl.envs.scripted import pad_episodes, scripted_episodes  # noqa: E402
 
@@ -77,15 +75,10 @@ def mg_successes(n: int, detour: int):
 
 
 def phase1_scores(eps, n_actions: int, seed: int) -> torch.Tensor:
-    """Phase 1's attention score of every step, ``[E, L]``, with the stage's default settings."""
-    cfg = CausalDiscoveryConfig()
-    steps = step_vectors(eps["observation"].float(), eps["action"], n_actions)
-    lengths = eps["mask"].sum(-1)
-    torch.manual_seed(seed)
-    model = StepTransformer(steps.shape[-1], max_len=steps.shape[1])
-    train_step_transformer(model, steps, lengths, cfg.tf_epochs, cfg.tf_batch, cfg.lr_tf,
-                           torch.Generator().manual_seed(seed), cfg.tf_length_buckets)
-    return attention_scores(model, steps, lengths, source=cfg.attention_source, length_buckets=cfg.tf_length_buckets)
+    """Phase 1's attention score of every step, ``[E, L]``: the stage's own ``("causal", "score")``
+    with its default settings (no Phase 2 steps, which the score does not read)."""
+    stage = CausalDiscovery(CausalDiscoveryConfig(T=1, F_s=0, Q_s=0), n_actions=n_actions, seed=seed)
+    return stage(eps.select("observation", "action", "mask").clone())["causal", "score"]
 
 
 def cell_scores(eps, pos, scores, width: int, height: int, n_actions: int) -> torch.Tensor:
