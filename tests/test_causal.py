@@ -339,3 +339,53 @@ def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
         warnings.simplefilter("ignore")
         g_off = off(eps.clone()).get_non_tensor(("causal", "graph"))
     assert int(g_off.depth[x]) == 1  # without the rule X is a direct cause of the goal
+
+
+def test_a_root_parent_that_successes_lack_beside_a_necessary_one_is_explained_away():
+    adjacency = torch.zeros(4, 4, dtype=torch.bool)
+    adjacency[0, 1:] = True  # nodes 1, 2, 3 all parents of the root
+    # node 1 in every success; node 2 in three of four, node 3 in the fourth only
+    node = torch.tensor([[1, 2, 0], [1, 2, 0], [2, 1, 0], [1, 3, 0]])
+    drop = CausalDiscovery._explained_away(adjacency, node, 0.0)
+    # node 3 substitutes for node 2 (in the success lacking it, in none holding it), so both stay
+    assert drop.tolist() == [False, False, False, False]
+    node_d = torch.tensor([[1, 2, 0], [1, 2, 0], [2, 1, 0], [1, 0, -1]])  # the fourth success holds 1 only
+    adjacency[0, 3] = False
+    assert CausalDiscovery._explained_away(adjacency, node_d, 0.0).tolist() == [False, False, True, False]
+    # a parent in at least 1 - tol of the successes counts as necessary itself
+    assert CausalDiscovery._explained_away(adjacency, node_d, 0.3).tolist() == [False, False, False, False]
+    # no necessary parent (two alternative routes): the rule does nothing
+    routes = torch.tensor([[1, 0], [1, 0], [2, 0], [2, 0]])
+    adjacency[0, 3] = True
+    assert not CausalDiscovery._explained_away(adjacency, routes, 0.0).any()
+
+
+def test_the_stage_drops_an_explained_root_edge_and_keeps_the_node_through_its_cause(monkeypatch):
+    import vacerl_rl.causal.discovery as discovery
+
+    monkeypatch.setattr(discovery, "edges_from_eta", lambda eta, phi: ~torch.eye(eta.shape[0], dtype=torch.bool))
+    X = (7, 1)
+    steps = [[X, A, G]] * 6 + [[A, G]] * 2  # A in every success, X in six of eight
+    E = len(steps)
+    obs = torch.zeros(E, 3, 16)
+    act = torch.zeros(E, 3, dtype=torch.long)
+    mask = torch.zeros(E, 3, dtype=torch.bool)
+    for e, seq in enumerate(steps):
+        for t, (o, a) in enumerate(seq):
+            obs[e, t, o], act[e, t], mask[e, t] = 1.0, a, True
+    eps = TensorDict({"observation": obs, "action": act, "mask": mask}, [E, 3])
+
+    def graph(**kw):
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, support_order_tol=None, **TINY, **kw),
+                             n_actions=4)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return cd, cd(eps.clone()).get_non_tensor(("causal", "graph"))
+
+    cd, g = graph()
+    lab = list(zip(g.obs.argmax(-1).tolist(), g.actions.tolist()))
+    a, x = lab.index(A), lab.index(X)
+    assert cd.last_info["explained_root_edges"] == 1
+    assert not bool(g.adjacency[0, x]) and int(g.depth[a]) == 1 and int(g.depth[x]) == 2
+    _, g_off = graph(explain_away=None)
+    assert int(g_off.depth[x]) == 1  # without the rule X is a direct cause of the goal

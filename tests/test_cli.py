@@ -143,6 +143,7 @@ def test_defaults_follow_the_paper():
     stage = _compose(["causal=paper"]).causal
     assert stage.score == "attention" and stage.attention_order and not stage.reduce_shortcuts
     assert stage.min_precedence is None and stage.support_order_tol is None and stage.min_contrast is None
+    assert stage.explain_away is None
 
 
 def test_every_config_file_ships_in_the_wheel():

@@ -18,6 +18,9 @@ from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, build_samples, edges_from_eta
 from vacerl_rl.causal.steps import SIM_MODES, greedy_group, match, obs_projection, similarity_matrix, step_vectors
 
+#: how much more often a substitute parent of the root is in the successes lacking a parent than
+#: in those holding it (``causal.explain_away``)
+SUBSTITUTE_MARGIN = 0.5
 #: the smallest std a whitened dimension is divided by (a constant dimension stays near 0)
 WHITEN_MIN_STD = 1e-3
 
@@ -121,6 +124,15 @@ class CausalDiscoveryConfig:
             this share of them (edges into the root are always kept); ``None``: no such rule. A
             cause precedes its effect; two steps in either order (siblings of a fork, a step at a
             random place) are not cause and effect.
+        explain_away: where one of the root's parents is in at least ``1 - explain_away`` of the
+            successful episodes (a necessary cause), an edge into the root from a parent below
+            that share is dropped (from the graph's adjacency too) unless another parent of the
+            root substitutes for it: it is in the successes lacking the parent more often than in
+            those holding it, by at least :data:`SUBSTITUTE_MARGIN` (alternative routes). The
+            successes that lack such a parent reached the goal through the same causes as those
+            that hold it, so it explains nothing of the goal (docs/design.md, "Phase 3"); it may
+            still reach the root through other nodes. ``None``: no such rule. Logged per round
+            as ``explained_root_edges``.
     """
 
     M: int = 8
@@ -160,6 +172,7 @@ class CausalDiscoveryConfig:
     min_contrast_z: Optional[float] = None
     support_order_tol: Optional[float] = 0.1
     min_precedence: Optional[float] = 0.9
+    explain_away: Optional[float] = 0.0
 
     @property
     def uses_failures(self) -> bool:
@@ -198,6 +211,9 @@ class CausalDiscoveryConfig:
             v = getattr(self, name)
             if v is not None:
                 check(f"causal.{name}", v, v >= 0, "a number >= 0 or null (no rule)")
+        if self.explain_away is not None:
+            check("causal.explain_away", self.explain_away, 0.0 <= self.explain_away < 1.0,
+                  "a number in [0, 1) or null (no rule)")
         if self.min_precedence is not None:
             check("causal.min_precedence", self.min_precedence, 0.0 <= self.min_precedence <= 1.0,
                   "a number in [0, 1] or null (no rule)")
@@ -421,6 +437,29 @@ class CausalDiscovery(TensorDictModuleBase):
         return all_steps, all_node, targets
 
     @staticmethod
+    def _explained_away(adjacency: torch.Tensor, node: torch.Tensor, tol: float) -> torch.Tensor:
+        """``[K]`` bool: the parents of the root whose edge ``causal.explain_away`` drops, from
+        ``node`` ``[E, L]`` (each successful episode's node per step)."""
+        K = adjacency.shape[0]
+        held = torch.zeros(node.shape[0], K + 1, dtype=torch.bool)
+        held.scatter_(1, torch.where(node >= 0, node, K), True)
+        held = held[:, :K]
+        share = held.float().mean(0)
+        parents = adjacency[0].nonzero().flatten().tolist()
+        drop = torch.zeros(K, dtype=torch.bool)
+        if not any(float(share[p]) >= 1.0 - tol for p in parents):
+            return drop
+        for x in parents:
+            if float(share[x]) >= 1.0 - tol:
+                continue
+            lack, have = ~held[:, x], held[:, x]
+            rate_have = held[have].float().mean(0) if have.any() else torch.zeros(K)
+            gain = held[lack].float().mean(0) - rate_have
+            if not any(float(gain[z]) >= SUBSTITUTE_MARGIN for z in parents if z != x):
+                drop[x] = True
+        return drop
+
+    @staticmethod
     def _failure_weight(n_success: int, n_failure: int):
         """Per-episode weights: the failures weigh as much in all as the successes."""
         w = torch.ones(n_success + n_failure)
@@ -485,6 +524,10 @@ class CausalDiscovery(TensorDictModuleBase):
                 low[0] = False
                 info["low_contrast_root_edges"] = int((adjacency[0] & low).sum())
                 adjacency[0] &= ~low
+            if cfg.explain_away is not None:
+                explained = self._explained_away(adjacency, node, cfg.explain_away)
+                info["explained_root_edges"] = int(explained.sum())
+                adjacency[0] &= ~explained
             if self.n_actions is not None:
                 n_obs = Dm - self.n_actions
                 actions = node_steps[:, n_obs:].argmax(-1)
