@@ -116,14 +116,15 @@ def phase1_buckets(epochs: int, reps: int) -> None:
              plain / bucketed)
 
 
-def scm_steps(hiddens: list[int], steps: int = 200) -> None:
+def scm_steps(hiddens: list[int], steps: int = 200, M: int = 20, S: int = 7620) -> None:
     """Seconds per Phase 2 functional and structural step at each ``scm_hidden``, in this process,
-    on merged samples shaped like the late MG-1 buffer's (M 20, 153-dim steps, 7,620 samples, half
-    the slots filled), with the ratio to the first width."""
+    on merged samples shaped like a late buffer's (by default the MG-1 one's: M 20, 153-dim steps,
+    7,620 samples; the MG-2 one's: M 70, 60,415 samples; half the slots filled), with the ratio to
+    the first width."""
     from vacerl_rl.causal.scm import SCMLearner, SCMSamples
 
     g = torch.Generator().manual_seed(0)
-    M, D, S, U = 20, 153, 7620, 3000
+    D, U = 153, 3000
     filled = torch.rand(S, M, generator=g) < 0.5
     s = SCMSamples(vectors=torch.randn(U, D, generator=g), target_node=torch.randint(0, M, (S,), generator=g),
                    target_id=torch.randint(0, U, (S,), generator=g),
@@ -158,11 +159,13 @@ def main() -> None:
                    help="--case mg1 | mg2: load the late buffer from this file, or build it and save it there")
     p.add_argument("--scm-steps", type=int, nargs="+", default=None, metavar="HIDDEN",
                    help="time Phase 2's steps at these scm_hidden widths instead of a round")
+    p.add_argument("--scm-shape", type=int, nargs=2, default=(20, 7620), metavar=("M", "SAMPLES"),
+                   help="--scm-steps: nodes and merged samples (default: the late MG-1 buffer's; MG-2: 70 60415)")
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(args.threads)
     if args.scm_steps:
-        scm_steps(args.scm_steps)
+        scm_steps(args.scm_steps, M=args.scm_shape[0], S=args.scm_shape[1])
         return
     if args.phase1_buckets:
         phase1_buckets(args.epochs, args.reps)

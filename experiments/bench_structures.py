@@ -16,7 +16,8 @@ is in the tree, the share of causal steps at their true depth, whether a Noisy-T
 and seconds per round. ``--attention-order``, ``--min-precedence``, ``--support-order-tol``,
 ``--min-contrast``, ``--min-contrast-z``, ``--reduce-shortcuts`` and ``--scm-failures`` set Phase 2
 and Phase 3's rules (``none`` turns a threshold off; unset: the config's default). ``--out`` writes
-the Markdown table.
+the Markdown table; ``--detail`` logs each seed's nodes (support among successes and failures,
+depth), the root's parents and the tree.
 """
 
 from __future__ import annotations
@@ -86,7 +87,7 @@ STRUCTURES = {
 
 
 def one_round(st: Structure, score: str, seed: int, ranking_only: bool, contrast_weight: float = 0.5,
-              **extra) -> dict:
+              detail: bool = False, **extra) -> dict:
     routes = st.routes if len(st.routes) > 1 else None
     eps = synthetic_episodes(st.routes[0], G, 40, obs_dim=OBS_DIM, n_actions=N_ACTIONS, distractor=st.distractor,
                              distractor_prob=0.9 if st.distractor else 0.0, noisy_tv=st.noisy_tv, seed=seed,
@@ -123,6 +124,22 @@ def one_round(st: Structure, score: str, seed: int, ranking_only: bool, contrast
     distractor_in_tree = st.distractor is not None and node[st.distractor] > 0 and int(depth[node[st.distractor]]) >= 1
     td = st.true_depth()
     at_depth = sum(1 for s in found if int(depth[node[s]]) == td[s]) / len(causal)
+    if detail:
+        lab = {0: "goal"}
+        for k, s in enumerate(causal):
+            lab.setdefault(node[s], f"C{k}")
+        if st.distractor and node[st.distractor] > 0:
+            lab.setdefault(node[st.distractor], "distractor")
+        steps, mask = cd._step_vectors(eps)
+        succ = eps["success"][:, 0]
+        p_s = cd._support(graph.steps, steps[succ], mask[succ])
+        p_f = cd._support(graph.steps, steps[~succ], mask[~succ])
+        log.info("seed %d: %s; edges %s; root parents %s; tree %s", seed, ", ".join(
+            f"{lab.get(k, f'x{k}')} support {float(p_s[k]):.2f} / failures {float(p_f[k]):.2f} depth {int(depth[k])}"
+            for k in range(1, graph.num_nodes)),
+            [(lab.get(j, f"x{j}"), lab.get(i, f"x{i}")) for i, j in adj.nonzero().tolist()],
+            [lab.get(k, f"x{k}") for k in adj[0].nonzero().flatten().tolist()],
+            [(lab.get(a, f"x{a}"), lab.get(b, f"x{b}")) for a, b in graph.tree_edges()])
     tv_node = bool(((graph.obs - graph.obs.round()).abs() > 1e-3).any(-1)[1:].any()) if st.noisy_tv else False
     return {"all_in": len(found) == len(causal), "share_in": len(found) / len(causal),
             "edges": learned / len(judged) if judged else float("nan"), "spurious": spurious,
@@ -156,6 +173,8 @@ def main() -> None:
     for flag, kind in RULES.items():
         p.add_argument(f"--{flag.replace('_', '-')}", default=None, help=f"causal.{flag} ({kind.__name__} or "
                        "none; default: the config's)")
+    p.add_argument("--detail", action="store_true", help="log every seed's nodes: support among the "
+                   "successes and the failures, depth, the root's parents, the tree")
     p.add_argument("--out", type=Path, default=None, help="write the Markdown table here")
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -167,7 +186,7 @@ def main() -> None:
     rows = [head, "|" + "---|" * 10]
     for name in args.structures:
         for score in args.scores:
-            res = [one_round(STRUCTURES[name], score, s, args.ranking_only, args.contrast_weight, **causal)
+            res = [one_round(STRUCTURES[name], score, s, args.ranking_only, args.contrast_weight, args.detail, **causal)
                    for s in args.seeds]
             n = len(res)
 

@@ -212,7 +212,7 @@ class SCMLearner:
         full = len(s) <= self.batch_size
         target = s.vectors[s.target_id[idx]]
         G = self._sample_graphs(1)[0]
-        mask = G[s.target_node[idx]] * s.present[idx]
+        mask = G[s.target_node[idx]] * (s.slot_id[idx] >= 0)
         pred = self.f.from_sum(self._slot_sum(s, s.slot_id[idx], mask), mask)
         err = ((pred - target) ** 2).mean(-1)
         w = s.count[idx] if full else torch.ones_like(err)
@@ -230,7 +230,7 @@ class SCMLearner:
         G = self._sample_graphs(self.H)  # [H, M, M]
         tn = s.target_node[idx]
         rows = G[:, tn].transpose(0, 1)  # [B, H, M]
-        present = s.present[idx].float()
+        present = (s.slot_id[idx] >= 0).float()  # the batch's rows only: [S, M] would cost more than the step
         mask = rows * present[:, None]  # [B, H, M]
         # Many of the H draws give a sample the same visible parents (always once σ(η) saturates):
         # evaluate f_δ once per distinct (sample, mask) and scatter the likelihoods back.
