@@ -389,3 +389,18 @@ def test_the_stage_drops_an_explained_root_edge_and_keeps_the_node_through_its_c
     assert not bool(g.adjacency[0, x]) and int(g.depth[a]) == 1 and int(g.depth[x]) == 2
     _, g_off = graph(explain_away=None)
     assert int(g_off.depth[x]) == 1  # without the rule X is a direct cause of the goal
+
+
+def test_scm_never_samples_a_pair_outside_allowed():
+    from vacerl_rl.causal.scm import SCMLearner, build_samples
+
+    allowed = torch.ones(3, 3, dtype=torch.bool)
+    allowed[2, 1] = False  # node 1 may not cause node 2
+    steps = torch.eye(3)[torch.tensor([[1, 2, 0]] * 4)]
+    samples = build_samples(steps, torch.tensor([[1, 2, 0]] * 4), 3)
+    learner = SCMLearner(3, 3, H=8, hidden=8, allowed=allowed, generator=torch.Generator().manual_seed(0))
+    assert float(learner.eta[2, 1]) == -10.0
+    learner.fit(samples, T=2, F_s=3, Q_s=3)
+    assert float(learner.eta[2, 1]) == -10.0  # never updated
+    assert learner._sample_graphs(200)[:, 2, 1].sum() == 0
+    assert learner._sample_graphs(200)[:, 2, 0].sum() > 0  # the allowed pairs still are

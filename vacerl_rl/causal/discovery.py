@@ -133,6 +133,10 @@ class CausalDiscoveryConfig:
             that hold it, so it explains nothing of the goal (docs/design.md, "Phase 3"); it may
             still reach the root through other nodes. ``None``: no such rule. Logged per round
             as ``explained_root_edges``.
+        rules_in_phase2: Phase 2 samples only the edges that ``support_order_tol`` and
+            ``min_precedence`` allow, so the functional model never learns from a pair that Phase
+            3 would reject (two siblings seen in either order) and must explain each node by the
+            causes it may keep (docs/design.md, "Phase 2").
     """
 
     M: int = 8
@@ -173,6 +177,7 @@ class CausalDiscoveryConfig:
     support_order_tol: Optional[float] = 0.1
     min_precedence: Optional[float] = 0.9
     explain_away: Optional[float] = 0.0
+    rules_in_phase2: bool = False
 
     @property
     def uses_failures(self) -> bool:
@@ -436,6 +441,19 @@ class CausalDiscovery(TensorDictModuleBase):
         targets[E + torch.arange(F), f_len] = True
         return all_steps, all_node, targets
 
+    def _order_rules(self, node_steps, steps, mask, node, K) -> tuple[torch.Tensor, torch.Tensor]:
+        """``allowed [K, K]`` (``[i, j]``: j may cause i) by ``support_order_tol`` and
+        ``min_precedence`` (edges into the root always), and each node's support ``[K]``."""
+        cfg = self.cfg
+        allowed = torch.ones(K, K, dtype=torch.bool)
+        p_s = self._support(node_steps, steps, mask)
+        if cfg.support_order_tol is not None:
+            allowed &= p_s[None, :] >= p_s[:, None] - cfg.support_order_tol
+        if cfg.min_precedence is not None:
+            allowed &= self._precedence(node, K) >= cfg.min_precedence
+        allowed[0] = True
+        return allowed, p_s
+
     @staticmethod
     def _explained_away(adjacency: torch.Tensor, node: torch.Tensor, tol: float) -> torch.Tensor:
         """``[K]`` bool: the parents of the root whose edge ``causal.explain_away`` drops, from
@@ -496,22 +514,16 @@ class CausalDiscovery(TensorDictModuleBase):
                                         targets=targets)
             else:
                 samples = build_samples(steps, node, K)
+            allowed, p_s = self._order_rules(node_steps, steps, mask, node, K)
             learner = SCMLearner(K, Dm, cfg.lr_delta, cfg.lr_eta, cfg.H, cfg.sparsity, cfg.scm_hidden,
-                                 cfg.scm_batch, cfg.scm_struct_batch, generator=gen)
+                                 cfg.scm_batch, cfg.scm_struct_batch, generator=gen,
+                                 allowed=allowed if cfg.rules_in_phase2 else None)
             fit = learner.fit(samples, cfg.T, cfg.F_s, cfg.Q_s, cfg.early_stop_tol)
             adjacency = edges_from_eta(learner.eta, cfg.phi_causal)
             info["phase2_s"] = time.perf_counter() - t0
             info.update(scm_samples=len(samples), scm_raw_samples=int(samples.count.sum()), **fit)
             # Phase 3
             t0 = time.perf_counter()
-            allowed = torch.ones(K, K, dtype=torch.bool)
-            if cfg.support_order_tol is not None or cfg.min_contrast is not None or cfg.min_contrast_z is not None:
-                p_s = self._support(node_steps, steps, mask)
-            if cfg.support_order_tol is not None:
-                allowed &= p_s[None, :] >= p_s[:, None] - cfg.support_order_tol
-            if cfg.min_precedence is not None:
-                allowed &= self._precedence(node, K) >= cfg.min_precedence
-            allowed[0] = True
             if (cfg.min_contrast is not None or cfg.min_contrast_z is not None) and fs.shape[0] > 0:
                 p_f = self._support(node_steps, fs, fm)
                 contrast = p_s - p_f

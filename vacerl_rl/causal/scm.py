@@ -172,12 +172,15 @@ class SCMLearner:
             this bounds the cost of a step when the buffer yields many samples.
         generator: torch RNG for graphs and mini-batches.
         noise_var: variance of the Gaussian likelihood behind ``w^(h)``; smaller is sharper.
+        allowed: ``[M, M]`` bool, the pairs ``[i, j]`` (j causes i) that may be edges; the others
+            are never sampled, so the functional model never sees them (default: every pair).
     """
 
     def __init__(self, num_nodes: int, step_dim: int, lr_delta: float = 5e-3, lr_eta: float = 5e-3,
                  H: int = 20, sparsity: float = 0.05, hidden: int = 128, batch_size: int = 256,
                  struct_batch_size: int = 64,
-                 generator: torch.Generator | None = None, noise_var: float = 0.05) -> None:
+                 generator: torch.Generator | None = None, noise_var: float = 0.05,
+                 allowed: torch.Tensor | None = None) -> None:
         self.M, self.D = num_nodes, step_dim
         self.g = generator or torch.Generator().manual_seed(0)
         self.f = SlotMLP(step_dim, num_nodes, hidden)
@@ -186,6 +189,9 @@ class SCMLearner:
         self.eta.fill_diagonal_(-10.0)
         self.beta, self.H, self.sparsity, self.batch_size = lr_eta, H, sparsity, batch_size
         self.offdiag = ~torch.eye(num_nodes, dtype=torch.bool)
+        if allowed is not None:  # pairs outside it are never sampled nor updated: no edge
+            self.offdiag &= allowed.bool()
+            self.eta.masked_fill_(~self.offdiag, -10.0)
         self.noise_var = noise_var
         self.struct_batch_size = struct_batch_size
 
