@@ -95,7 +95,8 @@ def main() -> None:
     if not args.delta:  # a view difference is no picture
         g.draw(out / f"{stem}.png")
     desc = [describe(g, i, args.delta) for i in range(g.num_nodes)]
-    nodes = {name: [i for i in range(1, g.num_nodes) if desc[i][0] == a and (o is None or o in desc[i][1])]
+    # the root (node 0) is the goal step, the box's pickup: it counts for the relations into it
+    nodes = {name: [i for i in range(g.num_nodes) if desc[i][0] == a and (o is None or o in desc[i][1])]
              for name, (a, o) in KEY_STEPS.items()}
     cmd = (f"python experiments/mg2_scripted_graph.py --episodes {args.episodes} --failures {args.failures} "
            f"--M {args.M} --T {args.T} --F_s {args.F_s} --Q_s {args.Q_s} --seed {args.seed}"
@@ -108,7 +109,7 @@ def main() -> None:
              f"{g.num_nodes} nodes, {g.num_edges} edges, {int((g.depth >= 0).sum())} in the tree, height {g.height}; "
              f"{info['phase1_s'] + info['phase2_s'] + info['phase3_s']:.0f} s."
              + ("" if args.delta else " The picture: `mg2_scripted_graph.png`."),
-             "", "| key step | nodes | in the tree (depth) |", "|---|---|---|"]
+             "", "| key step | nodes (#0: the root) | in the tree (depth) |", "|---|---|---|"]
     for name, idx in nodes.items():
         tree = [f"#{i} ({int(g.depth[i])})" for i in idx if int(g.depth[i]) >= 0]
         lines.append(f"| {name} | {len(idx)} | {', '.join(tree) or '–'} |")
@@ -116,11 +117,18 @@ def main() -> None:
     for c, e in CHAIN:
         held = any(ci in ancestors(g, ei) for ei in nodes[e] for ci in nodes[c])
         lines.append(f"| {c} → {e} | {'yes' if held else 'no'} |")
-    lines += ["", f"| node | action | {'changed' if args.delta else 'in front'} | depth | score |",
-              "|---|---|---|---|---|"]
+    succ = eps["success"][:, 0] if "success" in eps.keys() else torch.ones(eps.batch_size[0], dtype=torch.bool)
+    s_eps = eps[succ]
+    m = s_eps["mask"]
+    matched = torch.full(m.shape, -1, dtype=torch.long)
+    matched[m] = g.match(g.encode(s_eps["observation"][m], s_eps["action"][m]))
+    held = [int((matched == i).any(-1).sum()) for i in range(g.num_nodes)]
+    lines += ["", f"| node | action | {'changed' if args.delta else 'in front'} | depth | score "
+              "| successes holding it | causes (learned edges into) |", "|---|---|---|---|---|---|---|"]
     for i in range(1, g.num_nodes):
         a, o = desc[i]
-        lines.append(f"| #{i} | {a} | {o} | {int(g.depth[i])} | {float(g.scores[i]):.3f} |")
+        effects = ", ".join(f"#{j}" for j in g.adjacency[:, i].nonzero().flatten().tolist()) or "–"
+        lines.append(f"| #{i} | {a} | {o} | {int(g.depth[i])} | {float(g.scores[i]):.3f} | {held[i]} | {effects} |")
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     log.info("%s", "\n".join(lines[:20]))
 

@@ -9,3 +9,4 @@ reduce_shortcuts: false
 min_contrast: null
 support_order_tol: null
 min_precedence: null
+explain_away: null
