@@ -308,13 +308,9 @@ def test_precedence_counts_first_occurrences():
     assert prec[1, 2].item() == pytest.approx(1 / 3) and prec[2, 1].item() == pytest.approx(2 / 3)
 
 
-def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
-    import vacerl_rl.causal.discovery as discovery
-
-    # every learned pair an edge, so only Phase 3's rules decide
-    monkeypatch.setattr(discovery, "edges_from_eta", lambda eta, phi: ~torch.eye(eta.shape[0], dtype=torch.bool))
-    X, Y = (7, 1), (8, 2)
-    steps = [[A, X, G]] * 6 + [[X, Y]] * 6  # X in every episode: contrast 0; A only in successes
+def _one_hot_episodes(steps: list, successes: int | None = None) -> TensorDict:
+    """``[E, 3]`` episodes of one-hot cells (16) from lists of ``(cell, action)``; with
+    ``successes``, the first that many have ``success`` True and the rest False."""
     E = len(steps)
     obs = torch.zeros(E, 3, 16)
     act = torch.zeros(E, 3, dtype=torch.long)
@@ -322,8 +318,20 @@ def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
     for e, seq in enumerate(steps):
         for t, (o, a) in enumerate(seq):
             obs[e, t, o], act[e, t], mask[e, t] = 1.0, a, True
-    eps = TensorDict({"observation": obs, "action": act, "mask": mask,
-                      "success": (torch.arange(E) < 6)[:, None].expand(E, 3)}, [E, 3])
+    eps = TensorDict({"observation": obs, "action": act, "mask": mask}, [E, 3])
+    if successes is not None:
+        eps["success"] = (torch.arange(E) < successes)[:, None].expand(E, 3)
+    return eps
+
+
+def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
+    import vacerl_rl.causal.discovery as discovery
+
+    # every learned pair an edge, so only Phase 3's rules decide
+    monkeypatch.setattr(discovery, "edges_from_eta", lambda eta, phi: ~torch.eye(eta.shape[0], dtype=torch.bool))
+    X, Y = (7, 1), (8, 2)
+    steps = [[A, X, G]] * 6 + [[X, Y]] * 6  # X in every episode: contrast 0; A only in successes
+    eps = _one_hot_episodes(steps, successes=6)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, support_order_tol=None, **TINY), n_actions=4)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -366,14 +374,7 @@ def test_the_stage_drops_an_explained_root_edge_and_keeps_the_node_through_its_c
     monkeypatch.setattr(discovery, "edges_from_eta", lambda eta, phi: ~torch.eye(eta.shape[0], dtype=torch.bool))
     X = (7, 1)
     steps = [[X, A, G]] * 6 + [[A, G]] * 2  # A in every success, X in six of eight
-    E = len(steps)
-    obs = torch.zeros(E, 3, 16)
-    act = torch.zeros(E, 3, dtype=torch.long)
-    mask = torch.zeros(E, 3, dtype=torch.bool)
-    for e, seq in enumerate(steps):
-        for t, (o, a) in enumerate(seq):
-            obs[e, t, o], act[e, t], mask[e, t] = 1.0, a, True
-    eps = TensorDict({"observation": obs, "action": act, "mask": mask}, [E, 3])
+    eps = _one_hot_episodes(steps)
 
     def graph(**kw):
         cd = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, support_order_tol=None, **TINY, **kw),
