@@ -71,6 +71,8 @@ def main() -> None:
     p.add_argument("--scm-hidden", type=int, default=None, help="causal.scm_hidden (default: the config's)")
     p.add_argument("--delta", action="store_true",
                    help="steps as what the action changed: the next view minus this one, with the action")
+    p.add_argument("--mode", default="obs_cos", choices=["exact", "obs_cos", "step_cos"],
+                   help="causal.mode, how steps are matched (MiniGrid's default: obs_cos)")
     p.add_argument("--out", default="experiments/results")
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -82,14 +84,15 @@ def main() -> None:
         eps["observation"] = (eps["next_observation"] - eps["observation"]) * eps["mask"][..., None, None, None]
     del eps["next_observation"]
     options = {"scm_hidden": args.scm_hidden} if args.scm_hidden is not None else {}
-    cfg = CausalDiscoveryConfig(M=args.M, mode="obs_cos", T=args.T, F_s=args.F_s, Q_s=args.Q_s,
+    cfg = CausalDiscoveryConfig(M=args.M, mode=args.mode, T=args.T, F_s=args.F_s, Q_s=args.Q_s,
                                 action_names=list(MINIGRID_ACTIONS), **options)
     cd = CausalDiscovery(cfg, n_actions=len(MINIGRID_ACTIONS), seed=args.seed)
     cd(eps)
     g = cd.graph
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = "mg2_scripted_graph_delta" if args.delta else "mg2_scripted_graph"
+    stem = ("mg2_scripted_graph_delta" if args.delta else "mg2_scripted_graph") + (
+        f"_{args.mode}" if args.mode != "obs_cos" else "")
     g.save(out / f"{stem}.json")
     (out / f"{stem}.dot").write_text(g.to_dot())
     if not args.delta:  # a view difference is no picture
@@ -101,14 +104,14 @@ def main() -> None:
     cmd = (f"python experiments/mg2_scripted_graph.py --episodes {args.episodes} --failures {args.failures} "
            f"--M {args.M} --T {args.T} --F_s {args.F_s} --Q_s {args.Q_s} --seed {args.seed}"
            + (f" --scm-hidden {args.scm_hidden}" if args.scm_hidden is not None else "")
-           + (" --delta" if args.delta else "") + (f" --out {args.out}" if args.out != "experiments/results" else ""))
+           + (" --delta" if args.delta else "") + (f" --mode {args.mode}" if args.mode != "obs_cos" else "") + (f" --out {args.out}" if args.out != "experiments/results" else ""))
     info = cd.last_info
     lines = ["# MG-2: the graph of scripted successes and random failures", "", f"Command: `{cmd}`",
              f"Commit: {head_commit()}", "",
              f"{info['episodes']} successful and {info['failures']} failed episodes; score `{info['score']}`; "
              f"{g.num_nodes} nodes, {g.num_edges} edges, {int((g.depth >= 0).sum())} in the tree, height {g.height}; "
              f"{info['phase1_s'] + info['phase2_s'] + info['phase3_s']:.0f} s."
-             + ("" if args.delta else " The picture: `mg2_scripted_graph.png`."),
+             + ("" if args.delta else f" The picture: `{stem}.png`."),
              "", "| key step | nodes (#0: the root) | in the tree (depth) |", "|---|---|---|"]
     for name, idx in nodes.items():
         tree = [f"#{i} ({int(g.depth[i])})" for i in idx if int(g.depth[i]) >= 0]
