@@ -443,10 +443,13 @@ class CausalDiscovery(TensorDictModuleBase):
 
     def _order_rules(self, node_steps, steps, mask, node, K) -> tuple[torch.Tensor, torch.Tensor]:
         """``allowed [K, K]`` (``[i, j]``: j may cause i) by ``support_order_tol`` and
-        ``min_precedence`` (edges into the root always), and each node's support ``[K]``."""
+        ``min_precedence`` (edges into the root always), and each node's support ``[K]`` (``None``
+        when no rule reads it)."""
         cfg = self.cfg
         allowed = torch.ones(K, K, dtype=torch.bool)
-        p_s = self._support(node_steps, steps, mask)
+        p_s = None
+        if cfg.support_order_tol is not None or cfg.min_contrast is not None or cfg.min_contrast_z is not None:
+            p_s = self._support(node_steps, steps, mask)
         if cfg.support_order_tol is not None:
             allowed &= p_s[None, :] >= p_s[:, None] - cfg.support_order_tol
         if cfg.min_precedence is not None:
@@ -514,16 +517,17 @@ class CausalDiscovery(TensorDictModuleBase):
                                         targets=targets)
             else:
                 samples = build_samples(steps, node, K)
-            allowed, p_s = self._order_rules(node_steps, steps, mask, node, K)
+            allowed, p_s = self._order_rules(node_steps, steps, mask, node, K) if cfg.rules_in_phase2 else (None, None)
             learner = SCMLearner(K, Dm, cfg.lr_delta, cfg.lr_eta, cfg.H, cfg.sparsity, cfg.scm_hidden,
-                                 cfg.scm_batch, cfg.scm_struct_batch, generator=gen,
-                                 allowed=allowed if cfg.rules_in_phase2 else None)
+                                 cfg.scm_batch, cfg.scm_struct_batch, generator=gen, allowed=allowed)
             fit = learner.fit(samples, cfg.T, cfg.F_s, cfg.Q_s, cfg.early_stop_tol)
             adjacency = edges_from_eta(learner.eta, cfg.phi_causal)
             info["phase2_s"] = time.perf_counter() - t0
             info.update(scm_samples=len(samples), scm_raw_samples=int(samples.count.sum()), **fit)
             # Phase 3
             t0 = time.perf_counter()
+            if allowed is None:
+                allowed, p_s = self._order_rules(node_steps, steps, mask, node, K)
             if (cfg.min_contrast is not None or cfg.min_contrast_z is not None) and fs.shape[0] > 0:
                 p_f = self._support(node_steps, fs, fm)
                 contrast = p_s - p_f
