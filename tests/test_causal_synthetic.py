@@ -78,7 +78,7 @@ def test_paper_schedule_recovers_the_structure(structure):
 @pytest.mark.slow
 @pytest.mark.parametrize("structure", [[[A], [B], [C]], [[A, B], [C]]], ids=["chain", "fork"])
 def test_default_stage_recovers_the_structure_at_its_true_depths(structure):
-    """The default stage (support_contrast, Phase 3's precedence, support-order and contrast rules,
+    """The default stage (support_contrast, Phase 3's precedence, support-order, contrast and explain-away rules,
     shortcuts reduced) at the paper's schedule, with failed episodes beside the successes, over 3
     seeds: every causal step is a node, C causes the goal at depth 1, and at least 8 of the 9
     causal steps sit at their true depth (chain A → B → C: 3, 2, 1; fork A, B → C: 2, 2, 1). On the
