@@ -462,23 +462,21 @@ class CausalDiscovery(TensorDictModuleBase):
         """``[K]`` bool: the parents of the root whose edge ``causal.explain_away`` drops, from
         ``node`` ``[E, L]`` (each successful episode's node per step)."""
         K = adjacency.shape[0]
-        held = torch.zeros(node.shape[0], K + 1, dtype=torch.bool)
-        held.scatter_(1, torch.where(node >= 0, node, K), True)
-        held = held[:, :K]
-        share = held.float().mean(0)
-        parents = adjacency[0].nonzero().flatten().tolist()
-        drop = torch.zeros(K, dtype=torch.bool)
-        if not any(float(share[p]) >= 1.0 - tol for p in parents):
-            return drop
-        for x in parents:
-            if float(share[x]) >= 1.0 - tol:
-                continue
-            lack, have = ~held[:, x], held[:, x]
-            rate_have = held[have].float().mean(0) if have.any() else torch.zeros(K)
-            gain = held[lack].float().mean(0) - rate_have
-            if not any(float(gain[z]) >= SUBSTITUTE_MARGIN for z in parents if z != x):
-                drop[x] = True
-        return drop
+        held = torch.zeros(node.shape[0], K + 1)
+        held.scatter_(1, torch.where(node >= 0, node, K), 1.0)
+        held = held[:, :K]  # [E, K]: episode e holds node k
+        n_have = held.sum(0)
+        necessary = held.mean(0) >= 1.0 - tol
+        parent = adjacency[0].clone()
+        parent[0] = False
+        if not (parent & necessary).any():
+            return torch.zeros(K, dtype=torch.bool)
+        # [x, z]: share of the successes lacking x that hold z, minus that of those holding x
+        rate_lack = (1.0 - held).T @ held / (held.shape[0] - n_have).clamp_min(1)[:, None]
+        rate_have = held.T @ held / n_have.clamp_min(1)[:, None]
+        substitute = (rate_lack - rate_have >= SUBSTITUTE_MARGIN) & parent[None, :]
+        substitute.fill_diagonal_(False)
+        return parent & ~necessary & ~substitute.any(1)
 
     @staticmethod
     def _failure_weight(n_success: int, n_failure: int):

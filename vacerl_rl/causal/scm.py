@@ -52,10 +52,6 @@ class SCMSamples:
     slot_id: torch.Tensor
     count: torch.Tensor
 
-    @property
-    def present(self) -> torch.Tensor:
-        return self.slot_id >= 0
-
     def __len__(self) -> int:
         return int(self.target_node.shape[0])
 
