@@ -34,19 +34,23 @@ KEY_STEPS = {"pick up the ball": ("pickup", "ball"), "drop (the ball)": ("drop",
 CHAIN = [("pick up the key", "open the door"), ("open the door", "pick up the box")]
 
 
-def describe(graph, i: int, delta: bool = False) -> tuple[str, str]:
-    """(action name, object in the cell in front of the agent) of node ``i``; with ``delta`` (a
-    view difference) the object that appeared in or left that cell or the agent's (what it carries)."""
+def describe(graph, i: int) -> tuple[str, str]:
+    """(action name, object in the cell in front of the agent) of node ``i`` (from the node's view
+    ``graph.obs``, which a ``"delta"`` graph holds too)."""
     view = graph.obs[i].reshape([int(x) for x in graph.obs_shape])
-    if delta:
-        codes = [int(round(abs(float(view[3, r, 0])))) for r in (5, 6)]
-        moved = {c + 1 for c in codes if c > 0}  # object index minus empty's (1)
-        if float(view[3, 5, 2]) != 0:  # a state changed in front: only doors have one
-            moved.add(4)
-        front = "/".join(sorted(OBJECTS.get(c, "other") for c in moved)) or "nothing"
-    else:
-        front = OBJECTS.get(int(round(float(view[3, 5, 0]))), "other")
-    return MINIGRID_ACTIONS[int(graph.actions[i])], front
+    return MINIGRID_ACTIONS[int(graph.actions[i])], OBJECTS.get(int(round(float(view[3, 5, 0]))), "other")
+
+
+def changed(graph, i: int) -> str:
+    """What node ``i``'s view difference (a ``"delta"`` graph's step) shows: the object that appeared
+    in or left the cell in front of the agent or the agent's own (what it carries)."""
+    n_obs = graph.steps.shape[-1] - int(graph.n_actions)
+    view = graph.raw_steps()[i, :n_obs].reshape([int(x) for x in graph.obs_shape])
+    codes = [int(round(abs(float(view[3, r, 0])))) for r in (5, 6)]
+    moved = {c + 1 for c in codes if c > 0}  # object index minus empty's (1)
+    if float(view[3, 5, 2]) != 0:  # a state changed in front: only doors have one
+        moved.add(4)
+    return "/".join(sorted(OBJECTS.get(c, "other") for c in moved)) or "nothing"
 
 
 def ancestors(graph, i: int) -> set:
@@ -70,7 +74,7 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--scm-hidden", type=int, default=None, help="causal.scm_hidden (default: the config's)")
     p.add_argument("--delta", action="store_true",
-                   help="steps as what the action changed: the next view minus this one, with the action")
+                   help="causal.step_input=delta: steps as what the action changed, the next view minus this one")
     p.add_argument("--mode", default="obs_cos", choices=["exact", "obs_cos", "step_cos"],
                    help="causal.mode, how steps are matched (MiniGrid's default: obs_cos)")
     p.add_argument("--out", default="experiments/results")
@@ -80,12 +84,10 @@ def main() -> None:
     eps = scripted_episodes("MG-2", list(range(args.episodes)))
     if args.failures:
         eps = with_failures(eps, random_episodes("MG-2", list(range(1000, 1000 + args.failures))))
-    if args.delta:
-        eps["observation"] = (eps["next_observation"] - eps["observation"]) * eps["mask"][..., None, None, None]
-    del eps["next_observation"]
     options = {"scm_hidden": args.scm_hidden} if args.scm_hidden is not None else {}
     cfg = CausalDiscoveryConfig(M=args.M, mode=args.mode, T=args.T, F_s=args.F_s, Q_s=args.Q_s,
-                                action_names=list(MINIGRID_ACTIONS), **options)
+                                action_names=list(MINIGRID_ACTIONS),
+                                step_input="delta" if args.delta else "observation", **options)
     cd = CausalDiscovery(cfg, n_actions=len(MINIGRID_ACTIONS), seed=args.seed)
     cd(eps)
     g = cd.graph
@@ -95,11 +97,12 @@ def main() -> None:
         f"_{args.mode}" if args.mode != "obs_cos" else "")
     g.save(out / f"{stem}.json")
     (out / f"{stem}.dot").write_text(g.to_dot())
-    if not args.delta:  # a view difference is no picture
-        g.draw(out / f"{stem}.png")
-    desc = [describe(g, i, args.delta) for i in range(g.num_nodes)]
+    g.draw(out / f"{stem}.png")
+    desc = [describe(g, i) for i in range(g.num_nodes)]
     # the root (node 0) is the goal step, the box's pickup: it counts for the relations into it
-    nodes = {name: [i for i in range(g.num_nodes) if desc[i][0] == a and (o is None or o in desc[i][1])]
+    # a delta node is the act by what it changed (its first view may show an object it failed to move)
+    seen = [(a, changed(g, i)) for i, (a, _) in enumerate(desc)] if args.delta else desc
+    nodes = {name: [i for i in range(g.num_nodes) if seen[i][0] == a and (o is None or o in seen[i][1])]
              for name, (a, o) in KEY_STEPS.items()}
     cmd = (f"python experiments/mg2_scripted_graph.py --episodes {args.episodes} --failures {args.failures} "
            f"--M {args.M} --T {args.T} --F_s {args.F_s} --Q_s {args.Q_s} --seed {args.seed}"
@@ -110,8 +113,8 @@ def main() -> None:
              f"Commit: {head_commit()}", "",
              f"{info['episodes']} successful and {info['failures']} failed episodes; score `{info['score']}`; "
              f"{g.num_nodes} nodes, {g.num_edges} edges, {int((g.depth >= 0).sum())} in the tree, height {g.height}; "
-             f"{info['phase1_s'] + info['phase2_s'] + info['phase3_s']:.0f} s."
-             + ("" if args.delta else f" The picture: `{stem}.png`."),
+             f"{info['phase1_s'] + info['phase2_s'] + info['phase3_s']:.0f} s. The picture: `{stem}.png`"
+             + (" (each node drawn with the view of its first occurrence)." if args.delta else "."),
              "", "| key step | nodes (#0: the root) | in the tree (depth) |", "|---|---|---|"]
     for name, idx in nodes.items():
         tree = [f"#{i} ({int(g.depth[i])})" for i in idx if int(g.depth[i]) >= 0]
@@ -124,14 +127,16 @@ def main() -> None:
     s_eps = eps[succ]
     m = s_eps["mask"]
     matched = torch.full(m.shape, -1, dtype=torch.long)
-    matched[m] = g.match(g.encode(s_eps["observation"][m], s_eps["action"][m]))
+    matched[m] = g.match(g.encode(s_eps["observation"][m], s_eps["action"][m], s_eps["next", "observation"][m]))
     held = [int((matched == i).any(-1).sum()) for i in range(g.num_nodes)]
-    lines += ["", f"| node | action | {'changed' if args.delta else 'in front'} | depth | score "
-              "| successes holding it | causes (learned edges into) |", "|---|---|---|---|---|---|---|"]
+    extra = " changed |" if args.delta else ""
+    lines += ["", f"| node | action | in front |{extra} depth | score "
+              "| successes holding it | causes (learned edges into) |", "|---|---|---|" + "---|" * (4 + bool(extra))]
     for i in range(1, g.num_nodes):
         a, o = desc[i]
         effects = ", ".join(f"#{j}" for j in g.adjacency[:, i].nonzero().flatten().tolist()) or "–"
-        lines.append(f"| #{i} | {a} | {o} | {int(g.depth[i])} | {float(g.scores[i]):.3f} | {held[i]} | {effects} |")
+        ch = f" {changed(g, i)} |" if args.delta else ""
+        lines.append(f"| #{i} | {a} | {o} |{ch} {int(g.depth[i])} | {float(g.scores[i]):.3f} | {held[i]} | {effects} |")
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     log.info("%s", "\n".join(lines[:20]))
 

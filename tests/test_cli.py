@@ -144,6 +144,8 @@ def test_defaults_follow_the_paper():
     assert stage.score == "attention" and stage.attention_order and not stage.reduce_shortcuts
     assert stage.min_precedence is None and stage.support_order_tol is None and stage.min_contrast is None
     assert stage.explain_away is None
+    delta = _compose(["task=MG-2", "causal=delta"]).causal  # steps as what the action changed
+    assert delta.step_input == "delta" and delta.mode == "exact" and delta.score == "support_contrast"
 
 
 def test_every_config_file_ships_in_the_wheel():

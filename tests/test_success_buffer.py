@@ -8,6 +8,7 @@ from vacerl_rl.envs import make_env
 
 
 def _collect(buf, env, fpb, total):
+    torch.manual_seed(0)  # the random policy draws from torch's global generator
     col = Collector(env, None, frames_per_batch=fpb, total_frames=total)
     col.set_seed(0)
     successes = 0

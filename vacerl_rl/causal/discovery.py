@@ -24,10 +24,12 @@ SUBSTITUTE_MARGIN = 0.5
 #: the smallest std a whitened dimension is divided by (a constant dimension stays near 0)
 WHITEN_MIN_STD = 1e-3
 
-__all__ = ["CausalDiscoveryConfig", "CausalDiscovery", "SCORES"]
+__all__ = ["CausalDiscoveryConfig", "CausalDiscovery", "SCORES", "STEP_INPUTS"]
 
 #: the Phase 1 scores that rank the candidate steps (docs/design.md, "Phase 1")
 SCORES = ("attention", "support", "contrast", "support_contrast", "contrast_attention")
+#: what a step's observation part is made of (``causal.step_input``; docs/design.md, "Steps")
+STEP_INPUTS = ("observation", "delta")
 
 log = logging.getLogger(__name__)
 
@@ -137,6 +139,12 @@ class CausalDiscoveryConfig:
             ``min_precedence`` allow, so the functional model never learns from a pair that Phase
             3 would reject (two siblings seen in either order) and must explain each node by the
             causes it may keep (docs/design.md, "Phase 2").
+        step_input: the observation part of a step ``(o_t, a_t)``: ``"observation"`` (``o_t``, the
+            paper's) or ``"delta"`` (``o_{t+1} - o_t``, what the action changed; the episodes then
+            need ``("next", "observation")``). The same act seen from different places (a key
+            picked up in any cell of an egocentric view) has one delta but many views
+            (docs/design.md, "Steps"). The graph records the choice, so the transforms build the
+            same vectors; its ``obs`` holds the view ``o_t`` of each node's first occurrence.
     """
 
     M: int = 8
@@ -178,6 +186,7 @@ class CausalDiscoveryConfig:
     min_precedence: Optional[float] = 0.9
     explain_away: Optional[float] = 0.0
     rules_in_phase2: bool = False
+    step_input: str = "observation"
 
     @property
     def uses_failures(self) -> bool:
@@ -188,6 +197,7 @@ class CausalDiscoveryConfig:
 
     def __post_init__(self) -> None:
         check_choice("causal.score", self.score, SCORES)
+        check_choice("causal.step_input", self.step_input, STEP_INPUTS)
         check("causal.M", self.M, self.M >= 2, "an integer >= 2 (the root and at least one crucial step)")
         check("causal.phi_sim", self.phi_sim, 0.0 < self.phi_sim < 1.0, "a number in (0, 1)")
         check("causal.phi_causal", self.phi_causal, 0.0 < self.phi_causal <= 1.0,
@@ -229,7 +239,8 @@ class CausalDiscovery(TensorDictModuleBase):
     """Crucial-step detection, SCM structure learning and the causal tree, on a batch of episodes.
 
     Input: a TensorDict ``[E, L]`` of padded episodes with ``"observation"``, ``"action"`` and
-    ``"mask"`` (True on real steps; the last real step of each episode is its goal step). Output:
+    ``"mask"`` (True on real steps; the last real step of each episode is its goal step), and
+    ``("next", "observation")`` with ``causal.step_input="delta"``. Output:
     the same TensorDict with ``("causal", "score")`` (attention score per step),
     ``("causal", "node")`` (node index of each step in B*, -1 otherwise), and two non-tensor
     entries: ``("causal", "graph")``, the round's :class:`CausalGraph` (which carries the attention
@@ -277,10 +288,17 @@ class CausalDiscovery(TensorDictModuleBase):
         for key in ("observation", "action", "mask"):
             if key not in episodes.keys():
                 raise KeyError(f"episodes need the key {key!r}; got {sorted(map(str, episodes.keys()))}")
-        obs = episodes["observation"].float()
         if episodes.batch_dims != 2:
             raise ValueError(f"episodes must be a [E, L] TensorDict, got batch_size {list(episodes.batch_size)}")
         mask = episodes["mask"].bool()
+        obs = episodes["observation"].float()
+        if self.cfg.step_input == "delta":
+            if ("next", "observation") not in episodes.keys(True):
+                raise KeyError("causal.step_input='delta' needs ('next', 'observation') in the episodes (a "
+                               "SuccessBuffer built with keys=('observation', 'action', ('next', 'observation')));"
+                               f" got {sorted(map(str, episodes.keys(True, True)))}")
+            lead_mask = mask.reshape(*mask.shape, *([1] * (obs.dim() - 2)))
+            obs = (episodes["next", "observation"].float() - obs) * lead_mask
         lead = obs.shape[:2]
         if not torch.isfinite(obs.reshape(*lead, -1)[mask]).all():
             bad = (~torch.isfinite(obs.reshape(*lead, -1))).any(-1) & mask
@@ -379,7 +397,9 @@ class CausalDiscovery(TensorDictModuleBase):
         # flushing them is exact enough (they are below 1e-38) and keeps every step at full speed.
         flushed = torch.set_flush_denormal(True)
         try:
-            self._discover(episodes, steps, mask, lengths, failures, info)
+            views = (episodes["observation"][succ][:, : int(lengths.max())]
+                     if self.cfg.step_input == "delta" else None)
+            self._discover(episodes, steps, mask, lengths, failures, info, views)
         finally:
             if flushed:
                 torch.set_flush_denormal(False)
@@ -485,7 +505,21 @@ class CausalDiscovery(TensorDictModuleBase):
         w[n_success:] = n_success / n_failure
         return w
 
-    def _discover(self, episodes, steps, mask, lengths, failures, info) -> None:
+    @staticmethod
+    def _first_views(views: torch.Tensor, node: torch.Tensor, K: int) -> torch.Tensor:
+        """``[K, O]``: the observation of each node's first occurrence in ``node [E, L]`` (``views
+        [E, L, ...]``), zeros for a node that never occurs."""
+        flat = node.reshape(-1)
+        n = flat.shape[0]
+        first = torch.full((K,), n, dtype=torch.long).scatter_reduce(
+            0, flat.clamp_min(0), torch.where(flat >= 0, torch.arange(n), n), "amin")
+        rows = views.reshape(n, -1).float()
+        out = torch.zeros(K, rows.shape[-1])
+        seen = first < n
+        out[seen] = rows[first[seen]]
+        return out
+
+    def _discover(self, episodes, steps, mask, lengths, failures, info, views=None) -> None:
         cfg = self.cfg
         E, L, Dm = steps.shape
         with torch.random.fork_rng():
@@ -551,12 +585,13 @@ class CausalDiscovery(TensorDictModuleBase):
             raw = node_steps * self.whiten[1] + self.whiten[0] if self.whiten else node_steps
             if self.n_actions is None:
                 actions = raw[:, n_obs:]
+            node_obs = raw[:, :n_obs] if views is None else self._first_views(views, node, K)
             self.graph = CausalGraph.from_nodes(
-                node_steps, raw[:, :n_obs], actions, node_scores, adjacency, cfg.mode, self.n_actions,
+                node_steps, node_obs, actions, node_scores, adjacency, cfg.mode, self.n_actions,
                 cfg.phi_sim, eta=learner.eta.clone(), obs_shape=list(episodes["observation"].shape[2:]),
                 action_names=cfg.action_names, attention_order=cfg.attention_order, proj=self.proj,
                 dictionary=dictionary, whiten=torch.stack(self.whiten) if self.whiten else None,
-                reduce_shortcuts=cfg.reduce_shortcuts, allowed=allowed,
+                reduce_shortcuts=cfg.reduce_shortcuts, allowed=allowed, step_input=cfg.step_input,
             )
             info["phase3_s"] = time.perf_counter() - t0
         info["_scores"], info["_node"] = scores, node

@@ -43,6 +43,9 @@ class CausalGraph:
             the round's episodes, in descending attention score (the ATTENTION baseline rewards
             from it; not saved by :meth:`to_dict`, empty in a loaded graph).
         dictionary_scores: ``[U]`` their scores.
+        step_input: ``"observation"``: a step's observation part is ``o_t``; ``"delta"``: it is
+            ``o_{t+1} - o_t`` (``causal.step_input``), and ``obs`` holds the view ``o_t`` of each
+            node's first occurrence (for drawings and subgoals), not the step's observation part.
 
     Examples:
         >>> g = CausalGraph.from_nodes(torch.eye(3), torch.eye(3)[:, :2], torch.tensor([0, 1, 0]),
@@ -69,11 +72,13 @@ class CausalGraph:
     whiten: torch.Tensor
     dictionary_steps: torch.Tensor
     dictionary_scores: torch.Tensor
+    step_input: str = "observation"
 
     @classmethod
     def from_nodes(cls, steps, obs, actions, scores, adjacency, mode, n_actions, phi_sim=0.9, eta=None,
                    obs_shape=None, action_names=None, attention_order=True, proj=None,
-                   dictionary=None, whiten=None, reduce_shortcuts=False, allowed=None) -> "CausalGraph":
+                   dictionary=None, whiten=None, reduce_shortcuts=False, allowed=None,
+                   step_input="observation") -> "CausalGraph":
         """Builds a graph and its tree (root = node 0); ``attention_order``, ``reduce_shortcuts``
         and ``allowed`` are :func:`~vacerl_rl.causal.tree.causal_tree`'s rules."""
         from vacerl_rl.causal.tree import causal_tree
@@ -88,7 +93,8 @@ class CausalGraph:
             obs_shape=[int(x) for x in (obs_shape or [obs.reshape(K, -1).shape[-1]])],
             action_names=list(action_names or []), proj=[int(x) for x in (proj or [])],
             whiten=whiten.float() if whiten is not None else torch.zeros(0, steps.shape[-1]),
-            dictionary_steps=d_steps.float(), dictionary_scores=d_scores.float(), batch_size=[],
+            dictionary_steps=d_steps.float(), dictionary_scores=d_scores.float(), step_input=str(step_input),
+            batch_size=[],
         )
 
     # ---------------------------------------------------------------- queries
@@ -105,9 +111,14 @@ class CausalGraph:
     def num_edges(self) -> int:
         return int(self.adjacency.sum())
 
-    def encode(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    def encode(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor | None = None) -> torch.Tensor:
         """Step vectors of raw ``(obs [N, ...], action [N])`` in the graph's space (encoded when the
-        graph was learned on encoded observations)."""
+        graph was learned on encoded observations); a ``"delta"`` graph also needs ``next_obs``."""
+        if self.step_input == "delta":
+            if next_obs is None:
+                raise ValueError("this graph's steps are observation differences (step_input='delta'): "
+                                 "pass next_obs, the observation after each step")
+            obs = next_obs.float() - obs.float()
         spec = self.proj_spec
         proj = obs_projection(*spec) if spec else None
         return self.whiten_steps(step_vectors(obs, action, self.n_actions or None, proj))
@@ -156,6 +167,7 @@ class CausalGraph:
             "eta": self.eta.tolist(), "mode": self.mode, "phi_sim": self.phi_sim,
             "n_actions": int(self.n_actions), "obs_shape": [int(x) for x in self.obs_shape],
             "action_names": list(self.action_names), "proj": self.proj_spec, "whiten": self.whiten.tolist(),
+            "step_input": self.step_input,
         }
 
     def to_json(self) -> str:
@@ -177,7 +189,8 @@ class CausalGraph:
             phi_sim=float(d["phi_sim"]), n_actions=int(d["n_actions"]), obs_shape=list(d["obs_shape"]),
             action_names=list(d.get("action_names", [])), proj=list(d.get("proj", [])),
             whiten=torch.tensor(d.get("whiten", []), dtype=torch.float32).reshape(-1, dim),
-            dictionary_steps=torch.zeros(0, dim), dictionary_scores=torch.zeros(0), batch_size=[],
+            dictionary_steps=torch.zeros(0, dim), dictionary_scores=torch.zeros(0),
+            step_input=str(d.get("step_input", "observation")), batch_size=[],
         )
 
     @classmethod

@@ -27,7 +27,8 @@ class SuccessBuffer(TensorDictReplayBuffer):
     Args:
         capacity: most episodes kept.
         max_len: padding length (the task's max steps).
-        keys: per-step keys stored (default observation and action).
+        keys: per-step keys stored (default observation and action); nested keys such as
+            ``("next", "observation")`` (what ``causal.step_input="delta"`` reads) keep their nesting.
         scratch_dir: keep the storage on disk (``LazyMemmapStorage``) so a run resumes with it.
         failure_capacity: most failed episodes kept (0: none).
 
@@ -41,7 +42,7 @@ class SuccessBuffer(TensorDictReplayBuffer):
         >>> col.shutdown()
     """
 
-    def __init__(self, capacity: int, max_len: int, keys: tuple[str, ...] = ("observation", "action"),
+    def __init__(self, capacity: int, max_len: int, keys: tuple = ("observation", "action"),
                  scratch_dir: str | None = None, failure_capacity: int = 0) -> None:
         storage = LazyMemmapStorage(capacity, scratch_dir=scratch_dir) if scratch_dir else LazyTensorStorage(capacity)
         super().__init__(storage=storage, batch_size=None)
@@ -57,14 +58,14 @@ class SuccessBuffer(TensorDictReplayBuffer):
         n = ep.shape[0]
         if n > self.max_len:
             raise ValueError(f"episode of {n} steps is longer than max_len={self.max_len}")
-        out = {}
+        mask = torch.zeros(self.max_len, dtype=torch.bool)
+        mask[:n] = True
+        out = TensorDict({"mask": mask, "length": torch.tensor(n)}, batch_size=[])
         for k in self.step_keys:
             v = ep.get(k)
             pad = torch.zeros((self.max_len - n, *v.shape[1:]), dtype=v.dtype)
-            out[k] = torch.cat([v, pad])
-        mask = torch.zeros(self.max_len, dtype=torch.bool)
-        mask[:n] = True
-        return TensorDict({**out, "mask": mask, "length": torch.tensor(n)}, batch_size=[])
+            out.set(k, torch.cat([v, pad]))
+        return out
 
     def extend_from_batch(self, batch: TensorDictBase) -> int:
         """Adds the successful episodes that end in ``batch``; returns how many were added.
@@ -130,8 +131,9 @@ class SuccessBuffer(TensorDictReplayBuffer):
             items = torch.cat([items, self.failures.storage.get(torch.arange(len(self.failures)))])
         E = items.shape[0]
         L = int(items.get("length").max())  # trimmed to the longest stored episode, not max_len
-        fields = {k: items.get(k)[:, :L] for k in (*self.step_keys, "mask")}
-        fields["length"] = items.get("length")[:, None].expand(E, L)
+        out = TensorDict({"length": items.get("length")[:, None].expand(E, L)}, batch_size=[E, L])
+        for k in (*self.step_keys, "mask"):
+            out.set(k, items.get(k)[:, :L])
         if with_failures:
-            fields["success"] = (torch.arange(E) < n_success)[:, None].expand(E, L)
-        return TensorDict(fields, batch_size=[E, L])
+            out.set("success", (torch.arange(E) < n_success)[:, None].expand(E, L))
+        return out

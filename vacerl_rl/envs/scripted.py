@@ -165,7 +165,7 @@ def scripted_episodes(task: str, seeds: list[int], detour: int = 0):
     """Successful episodes of the scripted solver as a padded ``[E, L]`` TensorDict.
 
     Keys: ``"observation"``, ``"action"``, ``"mask"`` (the input of
-    :class:`~vacerl_rl.causal.CausalDiscovery`) and ``"next_observation"``. One episode per seed of
+    :class:`~vacerl_rl.causal.CausalDiscovery`) and ``("next", "observation")``. One episode per seed of
     ``make_env(task, seed=s)``.
 
     Args:
@@ -245,7 +245,7 @@ def _play(env, td, next_action, n: int | None):
 
 def pad_episodes(rollouts: list):
     """``[T_i]`` TensorDicts of ``"observation"``, ``"action"`` and ``("next", "observation")`` as
-    one padded ``[E, L]`` TensorDict with ``"observation"``, ``"action"``, ``"next_observation"``
+    one padded ``[E, L]`` TensorDict with ``"observation"``, ``"action"``, ``("next", "observation")``
     and ``"mask"``."""
     import torch
     from tensordict import TensorDict, pad_sequence
@@ -255,7 +255,8 @@ def pad_episodes(rollouts: list):
     L = out.batch_size[1]
     mask = torch.arange(L)[None] < torch.tensor([r.shape[0] for r in rollouts])[:, None]
     return TensorDict({"observation": out["observation"], "action": out["action"],
-                       "next_observation": out["next", "observation"], "mask": mask}, batch_size=[len(rollouts), L])
+                       "next": {"observation": out["next", "observation"]}, "mask": mask},
+                      batch_size=[len(rollouts), L])
 
 
 def with_failures(successes, failures):

@@ -27,7 +27,8 @@ class DiscoveryRounds:
     def __init__(self, ctx: RunContext) -> None:
         #: the stage sees the failed episodes only when one of its rules reads them
         self.with_failures = ctx.causal.uses_failures and ctx.schedule.failure_capacity > 0
-        self.buffer = SuccessBuffer(int(ctx.schedule.buffer_capacity), ctx.max_steps,
+        keys = ("observation", "action") + ((("next", "observation"),) if ctx.causal.step_input == "delta" else ())
+        self.buffer = SuccessBuffer(int(ctx.schedule.buffer_capacity), ctx.max_steps, keys=keys,
                                     failure_capacity=int(ctx.schedule.failure_capacity) if self.with_failures else 0)
         self.stage = CausalDiscovery(ctx.causal, ctx.n_actions, seed=ctx.seed)
         self.graph: CausalGraph | None = None

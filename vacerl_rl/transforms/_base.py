@@ -94,6 +94,9 @@ class IntrinsicRewardTransform(Transform):
 
     #: the bonus depends on visit counts that every call updates
     counts_visits: bool = False
+    #: a step's observation part: ``"observation"`` (``o_t``) or ``"delta"`` (``o_{t+1} - o_t``,
+    #: read from ``("next", obs_key)``); a graph-driven transform takes it from its graph
+    step_input: str = "observation"
 
     def __init__(self, obs_key: str = "observation", action_key: str = "action",
                  out_key: str = "intrinsic_reward") -> None:
@@ -110,8 +113,16 @@ class IntrinsicRewardTransform(Transform):
         return self._bonus(obs, action, update=False)
 
     # the transform contract -----------------------------------------------------------------
-    def _flat(self, td: TensorDictBase, time_major: bool):
-        obs, action = td.get(self.obs_key), td.get(self.action_key)
+    def _obs(self, td: TensorDictBase, next_td: TensorDictBase | None = None) -> torch.Tensor:
+        """The step's observation part: ``o_t``, or ``o_{t+1} - o_t`` (``next_td``, or ``td["next"]``)."""
+        obs = td.get(self.obs_key)
+        if self.step_input != "delta":
+            return obs
+        nxt = (next_td if next_td is not None else td.get("next")).get(self.obs_key)
+        return nxt.float() - obs.float()
+
+    def _flat(self, td: TensorDictBase, time_major: bool, next_td: TensorDictBase | None = None):
+        obs, action = self._obs(td, next_td), td.get(self.action_key)
         bd = td.batch_dims
         if time_major and bd >= 2:  # [*B, T] -> [T, *B]: the order the envs produced the steps
             obs, action = obs.movedim(bd - 1, 0), action.movedim(bd - 1, 0)
@@ -134,7 +145,7 @@ class IntrinsicRewardTransform(Transform):
         next_td.set(self.out_key, bonus)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        obs, action, lead = self._flat(tensordict, time_major=False)
+        obs, action, lead = self._flat(tensordict, time_major=False, next_td=next_tensordict)
         self._write(next_tensordict, self._bonus(obs, action).reshape(lead))
         return next_tensordict
 

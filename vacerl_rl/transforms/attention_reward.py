@@ -47,12 +47,16 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
     def update_graph(self, graph: CausalGraph) -> None:
         """New dictionary from a round's graph (its ``dictionary_steps``, ``dictionary_scores`` and
         observation encoding)."""
-        self.update_table(graph.dictionary_steps, graph.dictionary_scores, proj=graph.proj_spec)
+        self.update_table(graph.dictionary_steps, graph.dictionary_scores, proj=graph.proj_spec,
+                          step_input=graph.step_input)
 
-    def update_table(self, steps: torch.Tensor, scores: torch.Tensor, proj: list | None = None) -> None:
+    def update_table(self, steps: torch.Tensor, scores: torch.Tensor, proj: list | None = None,
+                     step_input: str = "observation") -> None:
         """New dictionary; entries that match an old one keep its visit count. ``proj`` is the
-        observation encoding the steps were made with (``CausalGraph.proj_spec``)."""
+        observation encoding the steps were made with (``CausalGraph.proj_spec``), ``step_input``
+        what their observation part is (``CausalGraph.step_input``)."""
         self.proj = list(proj or [])
+        self.step_input = str(step_input)
         counts = torch.zeros(steps.shape[0], dtype=torch.long)
         if self.table.shape[0] and steps.shape[0]:
             old = match(steps.float(), self.table, self.mode, self.phi_sim, self.n_actions)
@@ -75,9 +79,10 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
 
     def get_extra_state(self) -> Any:
         return {"table": self.table.clone(), "scores": self.scores.clone(), "counts": self.counts.clone(),
-                "proj": list(self.proj)}
+                "proj": list(self.proj), "step_input": self.step_input}
 
     def set_extra_state(self, state: Any) -> None:
         self.table, self.scores, self.counts = state["table"], state["scores"], state["counts"]
         self._index = NodeIndex(self.table, self.mode, self.phi_sim, self.n_actions)
         self.proj = list(state.get("proj", []))
+        self.step_input = str(state.get("step_input", "observation"))

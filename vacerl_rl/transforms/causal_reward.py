@@ -106,6 +106,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
                 paid = self.paid[:, old.clamp_min(0)] & (old >= 0)
         self.graph, self.counts, self.paid = graph, counts, paid
         self._k = int(graph.num_nodes)
+        self.step_input = graph.step_input
         # plain tensors for the per-step path (a tensorclass attribute costs tens of µs)
         spec = graph.proj_spec
         self._n_actions = int(graph.n_actions) or None
@@ -161,7 +162,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         views of the counts, free of torch's per-op dispatch (a few µs instead of tens)."""
         r = np.float32(0.0)
         if self._k:
-            k = self._index.match_one(self._step_vector_np(tensordict.get(self.obs_key),
+            k = self._index.match_one(self._step_vector_np(self._obs(tensordict, next_tensordict),
                                                            tensordict.get(self.action_key)))
             if k >= 0:
                 counts = self.counts.numpy()
@@ -210,7 +211,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
             return self._step_one(tensordict, next_tensordict)
         if not self.once_per_episode or self._k == 0:
             return super()._step(tensordict, next_tensordict)
-        obs, action, lead = self._flat(tensordict, time_major=False)
+        obs, action, lead = self._flat(tensordict, time_major=False, next_td=next_tensordict)
         node = self._match(obs, action)
         n = node.shape[0]
         if self.paid.shape != (n, self._k):  # first step, or a new number of envs
