@@ -36,8 +36,9 @@ VEC = ["algo.num_envs=4", "algo.n_steps=64"]  # 4 envs in one vectorised env, 25
 
 
 @pytest.mark.parametrize("method,extra", [("vacerl", []), ("attention", []), ("rnd", []), ("count", []),
-                                          ("cai", []), ("vacerl", [*VEC, "exploration.once_per_episode=true"])],
-                         ids=["vacerl", "attention", "rnd", "count", "cai", "vacerl-1/ep-4envs"])
+                                          ("cai", []), ("vacerl", [*VEC, "exploration.once_per_episode=true"]),
+                                          ("vacerl", ["causal=delta"])],
+                         ids=["vacerl", "attention", "rnd", "count", "cai", "vacerl-1/ep-4envs", "vacerl-delta"])
 def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method, extra):
     full = Runner(_cfg(_base(method) + extra), tmp_path / "full")
     full_summary = full.train()
@@ -55,8 +56,12 @@ def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method, extra):
         assert torch.equal(a, b), name  # the same policy, bit for bit
     if method != "rnd":
         assert str(full.exploration.transform.state_dict()) == str(resumed.exploration.transform.state_dict())
-    if extra:  # the once-per-episode flags of the 4 envs went through the checkpoint
+    if VEC[0] in extra:  # the once-per-episode flags of the 4 envs went through the checkpoint
         assert full.exploration.bonus.paid.shape == (4, full.exploration.bonus.graph.num_nodes)
+    if "causal=delta" in extra:  # the buffer's next observations went through it too
+        a, b = full.exploration.rounds.buffer.episodes(), resumed.exploration.rounds.buffer.episodes()
+        assert torch.equal(a["next", "observation"], b["next", "observation"])
+        assert full.exploration.graph.step_input == "delta"
 
 
 def test_resume_through_the_cli_entry_point(tmp_path):

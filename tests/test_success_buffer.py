@@ -69,3 +69,16 @@ def test_failure_store_keeps_the_other_episodes_bounded():
     again = SuccessBuffer(capacity=1000, max_len=100, failure_capacity=7)
     again.load_checkpoint_state(buf.checkpoint_state())
     assert torch.equal(again.episodes(with_failures=True)["observation"], both["observation"])
+
+
+def test_a_restored_failure_ring_goes_on_overwriting_the_oldest():
+    """The failure ring's cursor travels with the checkpoint: after a restore, new failures replace
+    the same slots as in the buffer that never stopped."""
+    buf = SuccessBuffer(capacity=1000, max_len=100, failure_capacity=7)
+    _collect(buf, make_env("FL-4x4", seed=0), 64, 1500)
+    again = SuccessBuffer(capacity=1000, max_len=100, failure_capacity=7)
+    again.load_checkpoint_state(buf.checkpoint_state())
+    for b in (buf, again):  # the same further batches into both
+        _collect(b, make_env("FL-4x4", seed=1), 64, 640)
+    assert buf.episodes_seen == again.episodes_seen
+    torch.testing.assert_close(again.episodes(with_failures=True), buf.episodes(with_failures=True))

@@ -103,9 +103,9 @@ class SuccessBuffer(TensorDictReplayBuffer):
         return len(kept)
 
     def checkpoint_state(self) -> dict:
-        """Everything a resumed run needs: the storage, the ring cursor, the partial episodes."""
+        """Everything a resumed run needs: both rings with their cursors, the partial episodes."""
         return {"rb": self.state_dict(), "partial": dict(self._partial), "episodes_seen": self.episodes_seen,
-                "failures": self.failures[:] if self.failures is not None and len(self.failures) else None}
+                "failures": self.failures.state_dict() if self.failures is not None else None}
 
     def load_checkpoint_state(self, state: dict) -> None:
         """Restores :meth:`checkpoint_state` (into a buffer built with the same arguments)."""
@@ -113,8 +113,12 @@ class SuccessBuffer(TensorDictReplayBuffer):
             self.load_state_dict(state["rb"])
         self._partial = dict(state["partial"])
         self.episodes_seen = int(state["episodes_seen"])
-        if self.failures is not None and state.get("failures") is not None:
-            self.failures.extend(state["failures"])
+        failures = state.get("failures")
+        if self.failures is not None and failures is not None:
+            if isinstance(failures, TensorDictBase):  # the episodes alone, in slot order: no ring cursor
+                self.failures.extend(failures)
+            elif failures["_storage"].get("initialized", False):  # the ring with its cursor
+                self.failures.load_state_dict(failures)
 
     def episodes(self, with_failures: bool = False) -> TensorDictBase:
         """All stored episodes as one ``[E, L]`` TensorDict, ``L`` the longest stored episode
