@@ -65,7 +65,8 @@ def _reach_episode(env, scripted: bool, steps: int = 100):
         else:
             td["action"] = env.action_spec.rand()
         td = env.step(td)
-        out.append(td.select("observation", "action", ("next", "done"), ("next", "success")).clone())
+        out.append(td.select("observation", "action", ("next", "observation"), ("next", "done"),
+                             ("next", "success")).clone())
         if scripted and bool(td["next", "success"]):
             break
         td = step_mdp(td)
@@ -75,8 +76,9 @@ def _reach_episode(env, scripted: bool, steps: int = 100):
     return ep
 
 
-def test_vacerl_hac_round_feeds_the_subgoal_sampler(tmp_path):
-    runner = GoalRunner(_cfg(HAC + ROUNDS), tmp_path)
+@pytest.mark.parametrize("step_input", ["observation", "delta"])
+def test_vacerl_hac_round_feeds_the_subgoal_sampler(tmp_path, step_input):
+    runner = GoalRunner(_cfg(HAC + ROUNDS + [f"causal.step_input={step_input}"]), tmp_path)
     for k in range(6):
         runner.exploration.observe(_reach_episode(runner.env, scripted=True))
         runner.exploration.observe(_reach_episode(runner.env, scripted=False, steps=20))
@@ -86,8 +88,11 @@ def test_vacerl_hac_round_feeds_the_subgoal_sampler(tmp_path):
     assert (tmp_path / "graphs" / "round_0.json").exists() and (tmp_path / "rounds.csv").exists()
     sampler = runner.exploration.subgoal_sampler
     assert sampler is runner.agent.subgoal_sampler and sampler.graph is graph and sampler.fraction == 0.5
-    # a node's subgoal is its observation's gripper position (FetchReach's achieved goal: observation[:3])
+    assert graph.step_input == step_input
+    # a node's subgoal is its observation's gripper position (FetchReach's achieved goal: observation[:3]);
+    # a "delta" graph's obs is the observation its step started from, a real position too
     torch.testing.assert_close(sampler.subgoals(), graph.obs[:, :3].float())
+    assert bool((graph.obs[:, :3].abs() > 0.3).all())  # the gripper works near (1.3, 0.75, 0.5) m
     probs = sampler.node_probs()
     depth = graph.depth
     assert float(probs[depth < 1].sum()) == 0.0  # the root and the nodes outside the tree are never drawn

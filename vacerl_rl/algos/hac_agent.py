@@ -275,7 +275,7 @@ class HACAgent:
                 step = self._env.step(step)
                 self._steps.append(step.select("observation", "achieved_goal", "desired_goal", "action",
                                                ("next", "done"), ("next", "success"), ("next", "reward"),
-                                               ("next", "achieved_goal")))
+                                               ("next", "achieved_goal"), ("next", "observation")))
                 self._env_done = bool(step["next", "done"])
                 self._td = step_mdp(step)
                 hindsight_action = action
