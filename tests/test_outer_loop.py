@@ -157,6 +157,8 @@ def test_an_old_checkpoint_format_is_refused(tmp_path):
 @pytest.mark.parametrize("override,name", [("frames=-5", "frames=-5"), ("frames=0", "frames=0"),
                                            ("causal.M=1", "causal.M=1"), ("causal.phi_sim=1.5", "causal.phi_sim=1.5"),
                                            ("schedule.rebuild_every=0", "schedule.rebuild_every=0"),
+                                           ("schedule.failures_per_success=0", "schedule.failures_per_success=0"),
+                                           ("causal.step_input=pixels", "causal.step_input='pixels'"),
                                            ("algo.n_steps=0", "algo.n_steps=0"), ("eval.episodes=0", "eval.episodes=0"),
                                            ("exploration.alpha=-1", "exploration.alpha=-1.0")])
 def test_out_of_range_values_fail_before_the_run_dir_exists(tmp_path, override, name):

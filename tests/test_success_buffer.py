@@ -1,5 +1,6 @@
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.envs import SerialEnv
 
@@ -82,3 +83,36 @@ def test_a_restored_failure_ring_goes_on_overwriting_the_oldest():
         _collect(b, make_env("FL-4x4", seed=1), 64, 640)
     assert buf.episodes_seen == again.episodes_seen
     torch.testing.assert_close(again.episodes(with_failures=True), buf.episodes(with_failures=True))
+
+
+def _episodes_batch(outcomes: list[str]) -> TensorDict:
+    """A flat collector-like batch of two-step episodes, one per letter: ``s`` success, ``f``
+    failure, ``p`` (last only) still running; each step's observation is its episode's index."""
+    rows = []
+    for i, o in enumerate(outcomes):
+        for t in range(2):
+            end = t == 1 and o != "p"
+            rows.append(TensorDict({"observation": torch.full((3,), float(i)), "action": torch.tensor(0),
+                                    ("collector", "traj_ids"): torch.tensor(i),
+                                    ("next", "done"): torch.tensor([end]),
+                                    ("next", "success"): torch.tensor([end and o == "s"])}, []))
+    return torch.stack(rows)
+
+
+def test_failures_per_success_keeps_only_the_failures_just_before_each_success():
+    buf = SuccessBuffer(capacity=10, max_len=4, failure_capacity=10, failures_per_success=2)
+    # episodes 0-8: f f f s f s f f (running); then the running one succeeds in the next batch
+    assert buf.extend_from_batch(_episodes_batch(list("fffsfsffp"))) == 2
+    held = sorted(int(x) for x in buf.failures[:]["observation"][:, 0, 0])
+    assert held == [1, 2, 4]  # the two failures before success 3, the one before success 5
+    rest = _episodes_batch(list("fffsfsffp"))[-2:]  # the running episode 8, now ending in success
+    rest["next", "done"][-1] = True
+    rest["next", "success"][-1] = True
+    again = SuccessBuffer(capacity=10, max_len=4, failure_capacity=10, failures_per_success=2)
+    again.load_checkpoint_state(buf.checkpoint_state())  # the waiting failures 6 and 7 go with it
+    for b in (buf, again):
+        assert b.extend_from_batch(rest[-1:]) == 1
+        assert sorted(int(x) for x in b.failures[:]["observation"][:, 0, 0]) == [1, 2, 4, 6, 7]
+    recent = SuccessBuffer(capacity=10, max_len=4, failure_capacity=10)
+    recent.extend_from_batch(_episodes_batch(list("fffsfsffp")))
+    assert sorted(int(x) for x in recent.failures[:]["observation"][:, 0, 0]) == [0, 1, 2, 4, 6, 7]

@@ -31,6 +31,12 @@ class SuccessBuffer(TensorDictReplayBuffer):
             ``("next", "observation")`` (what ``causal.step_input="delta"`` reads) keep their nesting.
         scratch_dir: keep the storage on disk (``LazyMemmapStorage``) so a run resumes with it.
         failure_capacity: most failed episodes kept (0: none).
+        failures_per_success: ``None``: every failed episode enters the failure ring as it ends
+            (the ring holds the most recent). ``k``: the last ``k`` failed episodes wait until a
+            successful one is kept and then enter the ring with it; failures that no success
+            follows never do. The ring then holds failures of the same stretch of training as the
+            successes (a late PPO policy's failures are no contrast for a random head phase's
+            successes).
 
     Examples:
         >>> from vacerl_rl.envs import make_env
@@ -43,12 +49,15 @@ class SuccessBuffer(TensorDictReplayBuffer):
     """
 
     def __init__(self, capacity: int, max_len: int, keys: tuple = ("observation", "action"),
-                 scratch_dir: str | None = None, failure_capacity: int = 0) -> None:
+                 scratch_dir: str | None = None, failure_capacity: int = 0,
+                 failures_per_success: int | None = None) -> None:
         storage = LazyMemmapStorage(capacity, scratch_dir=scratch_dir) if scratch_dir else LazyTensorStorage(capacity)
         super().__init__(storage=storage, batch_size=None)
         #: the failed episodes, or ``None`` when ``failure_capacity`` is 0
         self.failures = (TensorDictReplayBuffer(storage=LazyTensorStorage(int(failure_capacity)), batch_size=None)
                          if failure_capacity > 0 else None)
+        self.failures_per_success = None if failures_per_success is None else int(failures_per_success)
+        self._pending: list[TensorDictBase] = []  # failures waiting for a success (failures_per_success)
         self.max_len = int(max_len)
         self.step_keys = tuple(keys)
         self._partial: dict[int, TensorDictBase] = {}
@@ -83,19 +92,25 @@ class SuccessBuffer(TensorDictReplayBuffer):
         done = batch.get(("next", "done")).reshape(-1)
         success = batch.get(("next", "success")).reshape(-1)
         kept, failed = [], []
-        for tid in torch.unique(traj).tolist():
+        for tid in torch.unique(traj).tolist():  # trajectory ids count up as episodes start
             seg = batch[traj == tid].select(*self.step_keys)
             if tid in self._partial:
                 seg = torch.cat([self._partial.pop(tid), seg])
             idx = (traj == tid).nonzero().squeeze(-1)
-            if bool(done[idx[-1]]):
-                self.episodes_seen += 1
-                if bool(success[idx[-1]]):
-                    kept.append(self._pad(seg))
-                elif self.failures is not None:
-                    failed.append(self._pad(seg))
-            else:
+            if not bool(done[idx[-1]]):
                 self._partial[tid] = seg
+                continue
+            self.episodes_seen += 1
+            if bool(success[idx[-1]]):
+                kept.append(self._pad(seg))
+                if self.failures_per_success is not None:
+                    failed += self._pending
+                    self._pending = []
+            elif self.failures is not None:
+                if self.failures_per_success is None:
+                    failed.append(self._pad(seg))
+                else:
+                    self._pending = (self._pending + [self._pad(seg)])[-self.failures_per_success:]
         if kept:
             self.extend(torch.stack(kept))
         if failed:
@@ -105,6 +120,7 @@ class SuccessBuffer(TensorDictReplayBuffer):
     def checkpoint_state(self) -> dict:
         """Everything a resumed run needs: both rings with their cursors, the partial episodes."""
         return {"rb": self.state_dict(), "partial": dict(self._partial), "episodes_seen": self.episodes_seen,
+                "pending": list(self._pending),
                 "failures": self.failures.state_dict() if self.failures is not None else None}
 
     def load_checkpoint_state(self, state: dict) -> None:
@@ -113,6 +129,7 @@ class SuccessBuffer(TensorDictReplayBuffer):
             self.load_state_dict(state["rb"])
         self._partial = dict(state["partial"])
         self.episodes_seen = int(state["episodes_seen"])
+        self._pending = list(state.get("pending", []))
         failures = state.get("failures")
         if self.failures is not None and failures is not None:
             if isinstance(failures, TensorDictBase):  # the episodes alone, in slot order: no ring cursor

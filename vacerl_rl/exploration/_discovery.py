@@ -29,7 +29,8 @@ class DiscoveryRounds:
         self.with_failures = ctx.causal.uses_failures and ctx.schedule.failure_capacity > 0
         keys = ("observation", "action") + ((("next", "observation"),) if ctx.causal.step_input == "delta" else ())
         self.buffer = SuccessBuffer(int(ctx.schedule.buffer_capacity), ctx.max_steps, keys=keys,
-                                    failure_capacity=int(ctx.schedule.failure_capacity) if self.with_failures else 0)
+                                    failure_capacity=int(ctx.schedule.failure_capacity) if self.with_failures else 0,
+                                    failures_per_success=ctx.schedule.failures_per_success)
         self.stage = CausalDiscovery(ctx.causal, ctx.n_actions, seed=ctx.seed)
         self.graph: CausalGraph | None = None
 

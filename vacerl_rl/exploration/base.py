@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Optional
 
 import torch
 from tensordict import TensorDictBase
@@ -45,6 +45,11 @@ class ScheduleConfig:
         failure_capacity: failed episodes kept beside them (the most recent), the evidence of the
             rules that read them (the contrast scores, ``causal.scm_failures``, ``causal.min_contrast``);
             they reach the stage only for those rules.
+        failures_per_success: ``None``: the failure ring keeps the most recent failed episodes.
+            ``k``: it keeps only the (at most ``k``) failed episodes that ended since the previous
+            success, each time a success is kept, so the failures come from the same stretch of
+            training, and the same policy, as the successes they are contrasted with
+            (docs/design.md, "Phase 1").
         unit: what ``head_frames`` and ``rebuild_every`` count: ``frames`` (PPO), or ``episodes``
             (HAC on the Fetch tasks, as the paper counts H_s and T_s there; the head phase is then
             collected by the HAC agent itself).
@@ -54,6 +59,7 @@ class ScheduleConfig:
     rebuild_every: int = 2000
     buffer_capacity: int = 500
     failure_capacity: int = 100
+    failures_per_success: Optional[int] = None
     unit: str = "frames"
 
     def __post_init__(self) -> None:
@@ -61,6 +67,9 @@ class ScheduleConfig:
         check("schedule.rebuild_every", self.rebuild_every, int(self.rebuild_every) >= 1, "an integer >= 1")
         check("schedule.buffer_capacity", self.buffer_capacity, int(self.buffer_capacity) >= 1, "an integer >= 1")
         check("schedule.failure_capacity", self.failure_capacity, int(self.failure_capacity) >= 0, "an integer >= 0")
+        if self.failures_per_success is not None:
+            check("schedule.failures_per_success", self.failures_per_success, int(self.failures_per_success) >= 1,
+                  "an integer >= 1, or null (the most recent failures)")
         check_choice("schedule.unit", self.unit, ("frames", "episodes"))
 
 
