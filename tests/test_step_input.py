@@ -184,3 +184,22 @@ def test_buffer_keeps_the_next_observation_of_every_step():
         n = int(eps["length"][e, 0])
         torch.testing.assert_close(eps["next", "observation"][e, : n - 1], eps["observation"][e, 1:n])
         assert int(eps["next", "observation"][e, n - 1].argmax()) == 15  # the goal cell, after the last step
+
+
+def test_attention_reward_matches_a_delta_graphs_dictionary_on_differences():
+    from vacerl_rl.transforms import AttentionRewardTransform
+
+    g = _fl_delta_graph()
+    e = torch.eye(16)
+    steps = torch.cat([(e[9] - e[8])[None], torch.eye(4)[[2]]], -1)  # RIGHT from cell 8 to cell 9
+    g = CausalGraph.from_nodes(g.steps, g.obs, g.actions, g.scores, g.adjacency, "exact", 4, attention_order=False,
+                               dictionary=(steps, torch.tensor([0.5])), step_input="delta")
+    t = AttentionRewardTransform(alpha=1.0, mode="exact", n_actions=4)
+    t.update_graph(g)
+    assert t.step_input == "delta"
+    env = make_env("FL-4x4", seed=0).append_transform(t)
+    paid = env.rollout(6, _solution_policy(), break_when_any_done=False)["next", "intrinsic_reward"].squeeze(-1)
+    assert paid.tolist() == [0, 0, 0.5, 0, 0, 0]  # the third step, 8 -> 9, and no other
+    again = AttentionRewardTransform(alpha=1.0, mode="exact", n_actions=4)
+    again.load_state_dict(t.state_dict())
+    assert again.step_input == "delta"
