@@ -397,9 +397,9 @@ class CausalDiscovery(TensorDictModuleBase):
         # flushing them is exact enough (they are below 1e-38) and keeps every step at full speed.
         flushed = torch.set_flush_denormal(True)
         try:
-            views = (episodes["observation"][succ][:, : int(lengths.max())]
-                     if self.cfg.step_input == "delta" else None)
-            self._discover(episodes, steps, mask, lengths, failures, info, views)
+            # delta steps: the successes' rows, whose views o_t the graph keeps for its nodes
+            view_rows = succ.nonzero().squeeze(-1) if self.cfg.step_input == "delta" else None
+            self._discover(episodes, steps, mask, lengths, failures, info, view_rows)
         finally:
             if flushed:
                 torch.set_flush_denormal(False)
@@ -506,20 +506,21 @@ class CausalDiscovery(TensorDictModuleBase):
         return w
 
     @staticmethod
-    def _first_views(views: torch.Tensor, node: torch.Tensor, K: int) -> torch.Tensor:
-        """``[K, O]``: the observation of each node's first occurrence in ``node [E, L]`` (``views
-        [E, L, ...]``), zeros for a node that never occurs."""
+    def _first_views(obs: torch.Tensor, rows: torch.Tensor, node: torch.Tensor, K: int) -> torch.Tensor:
+        """``[K, O]``: the observation of each node's first occurrence in ``node [E, L]``, episode
+        ``e`` being row ``rows[e]`` of ``obs [E_all, L_all, ...]``; zeros for a node that never occurs.
+        Only the K chosen observations are copied."""
+        E, L = node.shape
         flat = node.reshape(-1)
         n = flat.shape[0]
         first = torch.full((K,), n, dtype=torch.long).scatter_reduce(
             0, flat.clamp_min(0), torch.where(flat >= 0, torch.arange(n), n), "amin")
-        rows = views.reshape(n, -1).float()
-        out = torch.zeros(K, rows.shape[-1])
+        out = torch.zeros(K, int(obs[0, 0].numel()))
         seen = first < n
-        out[seen] = rows[first[seen]]
+        out[seen] = obs[rows[first[seen] // L], first[seen] % L].reshape(int(seen.sum()), -1).float()
         return out
 
-    def _discover(self, episodes, steps, mask, lengths, failures, info, views=None) -> None:
+    def _discover(self, episodes, steps, mask, lengths, failures, info, view_rows=None) -> None:
         cfg = self.cfg
         E, L, Dm = steps.shape
         with torch.random.fork_rng():
@@ -585,7 +586,8 @@ class CausalDiscovery(TensorDictModuleBase):
             raw = node_steps * self.whiten[1] + self.whiten[0] if self.whiten else node_steps
             if self.n_actions is None:
                 actions = raw[:, n_obs:]
-            node_obs = raw[:, :n_obs] if views is None else self._first_views(views, node, K)
+            node_obs = (raw[:, :n_obs] if view_rows is None
+                        else self._first_views(episodes["observation"], view_rows, node, K))
             self.graph = CausalGraph.from_nodes(
                 node_steps, node_obs, actions, node_scores, adjacency, cfg.mode, self.n_actions,
                 cfg.phi_sim, eta=learner.eta.clone(), obs_shape=list(episodes["observation"].shape[2:]),
