@@ -16,7 +16,16 @@ from vacerl_rl._checks import check, check_choice
 from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, build_samples, edges_from_eta
-from vacerl_rl.causal.steps import SIM_MODES, greedy_group, match, obs_projection, similarity_matrix, step_vectors
+from vacerl_rl.causal.steps import (
+    SIM_MODES,
+    STEP_INPUTS,
+    greedy_group,
+    match,
+    obs_projection,
+    similarity_matrix,
+    step_observation,
+    step_vectors,
+)
 
 #: how much more often a substitute parent of the root is in the successes lacking a parent than
 #: in those holding it (``causal.explain_away``)
@@ -28,8 +37,6 @@ __all__ = ["CausalDiscoveryConfig", "CausalDiscovery", "SCORES", "STEP_INPUTS"]
 
 #: the Phase 1 scores that rank the candidate steps (docs/design.md, "Phase 1")
 SCORES = ("attention", "support", "contrast", "support_contrast", "contrast_attention")
-#: what a step's observation part is made of (``causal.step_input``; docs/design.md, "Steps")
-STEP_INPUTS = ("observation", "delta")
 
 log = logging.getLogger(__name__)
 
@@ -298,7 +305,7 @@ class CausalDiscovery(TensorDictModuleBase):
                                "SuccessBuffer built with keys=('observation', 'action', ('next', 'observation')));"
                                f" got {sorted(map(str, episodes.keys(True, True)))}")
             lead_mask = mask.reshape(*mask.shape, *([1] * (obs.dim() - 2)))
-            obs = (episodes["next", "observation"].float() - obs) * lead_mask
+            obs = step_observation(obs, episodes["next", "observation"], "delta") * lead_mask
         lead = obs.shape[:2]
         if not torch.isfinite(obs.reshape(*lead, -1)[mask]).all():
             bad = (~torch.isfinite(obs.reshape(*lead, -1))).any(-1) & mask

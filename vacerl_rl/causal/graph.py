@@ -10,7 +10,7 @@ import torch
 from tensordict import tensorclass
 
 from vacerl_rl.causal.steps import match as _match
-from vacerl_rl.causal.steps import obs_projection, step_vectors
+from vacerl_rl.causal.steps import obs_projection, step_observation, step_vectors
 
 __all__ = ["CausalGraph"]
 
@@ -114,11 +114,7 @@ class CausalGraph:
     def encode(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor | None = None) -> torch.Tensor:
         """Step vectors of raw ``(obs [N, ...], action [N])`` in the graph's space (encoded when the
         graph was learned on encoded observations); a ``"delta"`` graph also needs ``next_obs``."""
-        if self.step_input == "delta":
-            if next_obs is None:
-                raise ValueError("this graph's steps are observation differences (step_input='delta'): "
-                                 "pass next_obs, the observation after each step")
-            obs = next_obs.float() - obs.float()
+        obs = step_observation(obs, next_obs, self.step_input)
         spec = self.proj_spec
         proj = obs_projection(*spec) if spec else None
         return self.whiten_steps(step_vectors(obs, action, self.n_actions or None, proj))

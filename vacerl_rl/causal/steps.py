@@ -13,10 +13,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-__all__ = ["step_vectors", "obs_projection", "similarity_matrix", "NodeIndex", "match", "greedy_group",
-           "SIM_MODES"]
+__all__ = ["step_vectors", "step_observation", "obs_projection", "similarity_matrix", "NodeIndex", "match",
+           "greedy_group", "SIM_MODES", "STEP_INPUTS"]
 
 SIM_MODES = ("exact", "obs_cos", "step_cos")
+#: what a step's observation part is made of (``causal.step_input``; docs/design.md, "Steps")
+STEP_INPUTS = ("observation", "delta")
 
 
 _PROJ_CACHE: dict[tuple[int, int, int], torch.Tensor] = {}
@@ -32,6 +34,22 @@ def obs_projection(obs_dim: int, dim: int, seed: int = 0) -> torch.Tensor:
         g = torch.Generator().manual_seed(int(seed))
         _PROJ_CACHE[key] = torch.randn(obs_dim, dim, generator=g) / dim ** 0.5
     return _PROJ_CACHE[key]
+
+
+def step_observation(obs: torch.Tensor, next_obs: torch.Tensor | None, step_input: str) -> torch.Tensor:
+    """The observation part of the steps ``(o_t, a_t)``: ``obs`` itself (``"observation"``), or
+    ``next_obs - obs`` (``"delta"``, what the action changed), as floats.
+
+    Examples:
+        >>> step_observation(torch.tensor([[1, 0]]), torch.tensor([[0, 1]]), "delta").tolist()
+        [[-1.0, 1.0]]
+    """
+    if step_input == "observation":
+        return obs
+    if next_obs is None:
+        raise ValueError("steps made of observation differences (step_input='delta'): pass next_obs, "
+                         "the observation after each step")
+    return next_obs.float() - obs.float()
 
 
 def step_vectors(obs: torch.Tensor, action: torch.Tensor, n_actions: int | None,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections import deque
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -57,7 +58,8 @@ class SuccessBuffer(TensorDictReplayBuffer):
         self.failures = (TensorDictReplayBuffer(storage=LazyTensorStorage(int(failure_capacity)), batch_size=None)
                          if failure_capacity > 0 else None)
         self.failures_per_success = None if failures_per_success is None else int(failures_per_success)
-        self._pending: list[TensorDictBase] = []  # failures waiting for a success (failures_per_success)
+        # failures waiting for a success (failures_per_success): the last k
+        self._pending: deque = deque(maxlen=self.failures_per_success)
         self.max_len = int(max_len)
         self.step_keys = tuple(keys)
         self._partial: dict[int, TensorDictBase] = {}
@@ -105,12 +107,12 @@ class SuccessBuffer(TensorDictReplayBuffer):
                 kept.append(self._pad(seg))
                 if self.failures_per_success is not None:
                     failed += self._pending
-                    self._pending = []
+                    self._pending.clear()
             elif self.failures is not None:
                 if self.failures_per_success is None:
                     failed.append(self._pad(seg))
                 else:
-                    self._pending = (self._pending + [self._pad(seg)])[-self.failures_per_success:]
+                    self._pending.append(self._pad(seg))
         if kept:
             self.extend(torch.stack(kept))
         if failed:
@@ -129,7 +131,7 @@ class SuccessBuffer(TensorDictReplayBuffer):
             self.load_state_dict(state["rb"])
         self._partial = dict(state["partial"])
         self.episodes_seen = int(state["episodes_seen"])
-        self._pending = list(state.get("pending", []))
+        self._pending = deque(state.get("pending", []), maxlen=self.failures_per_success)
         failures = state.get("failures")
         if self.failures is not None and failures is not None:
             if isinstance(failures, TensorDictBase):  # the episodes alone, in slot order: no ring cursor

@@ -15,6 +15,8 @@ from tensordict import TensorDictBase
 from torchrl.data import Unbounded
 from torchrl.envs.transforms import Transform
 
+from vacerl_rl.causal.steps import step_observation
+
 __all__ = ["IntrinsicRewardTransform", "occurrence_rank", "count_visits", "AddIntrinsicReward"]
 
 
@@ -115,11 +117,10 @@ class IntrinsicRewardTransform(Transform):
     # the transform contract -----------------------------------------------------------------
     def _obs(self, td: TensorDictBase, next_td: TensorDictBase | None = None) -> torch.Tensor:
         """The step's observation part: ``o_t``, or ``o_{t+1} - o_t`` (``next_td``, or ``td["next"]``)."""
-        obs = td.get(self.obs_key)
-        if self.step_input != "delta":
-            return obs
+        if self.step_input == "observation":
+            return td.get(self.obs_key)
         nxt = (next_td if next_td is not None else td.get("next")).get(self.obs_key)
-        return nxt.float() - obs.float()
+        return step_observation(td.get(self.obs_key), nxt, self.step_input)
 
     def _flat(self, td: TensorDictBase, time_major: bool, next_td: TensorDictBase | None = None):
         obs, action = self._obs(td, next_td), td.get(self.action_key)
