@@ -133,6 +133,7 @@ def step_cost_us(task: str, M: int, once_per_episode: bool = False, steps: int =
 def sb3_model(task: str, num_envs: int = 1):
     """SB3's PPO with this project's networks on ``num_envs`` envs (n_steps ``2048 / num_envs``)."""
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -148,8 +149,10 @@ def sb3_model(task: str, num_envs: int = 1):
     env = DummyVecEnv([lambda: make_gym_env(task)] * num_envs)
     policy_kwargs = dict(features_extractor_class=Encoder, features_extractor_kwargs=dict(kind=TASKS[task].obs_kind),
                          share_features_extractor=False, net_arch=dict(pi=[64, 64], vf=[64, 64]))
-    return PPO("MlpPolicy", env, n_steps=2048 // num_envs, ent_coef=0.001, seed=0, device="cpu", verbose=0,
-               policy_kwargs=policy_kwargs)
+    model = PPO("MlpPolicy", env, n_steps=2048 // num_envs, ent_coef=0.001, seed=0, device="cpu", verbose=0,
+                policy_kwargs=policy_kwargs)
+    model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default logger makes a folder in /tmp
+    return model
 
 
 def sb3_fps(task: str, frames: int, num_envs: int = 1) -> float:

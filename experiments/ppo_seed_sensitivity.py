@@ -84,13 +84,13 @@ def chaos(task: str, frames: int, n_steps: int, seed: int) -> list[float]:
 
     import numpy as np
     from stable_baselines3 import PPO
-    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.logger import Logger
 
     from vacerl_rl.envs import make_gym_env
 
     a = PPO("MlpPolicy", make_gym_env(task), n_steps=n_steps, ent_coef=0.001, seed=seed, device="cpu", verbose=0)
     b = PPO("MlpPolicy", make_gym_env(task), n_steps=n_steps, ent_coef=0.001, seed=seed, device="cpu", verbose=0)
-    b.set_logger(configure(None, []))
+    b.set_logger(Logger(folder=None, output_formats=[]))  # no folder in /tmp
     b.policy.load_state_dict(a.policy.state_dict())
     with torch.no_grad():
         for q in b.policy.parameters():

@@ -47,6 +47,7 @@ def sb3(task: str, frames: int, n_steps: int, seed: int, episodes: int) -> tuple
     """The same for stable-baselines3's PPO (one env, entropy 0.001, every other setting its default)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
 
     class CountSuccesses(BaseCallback):
         successes = 0
@@ -56,6 +57,7 @@ def sb3(task: str, frames: int, n_steps: int, seed: int, episodes: int) -> tuple
             return True
 
     model = PPO("MlpPolicy", make_gym_env(task), n_steps=n_steps, ent_coef=0.001, seed=seed, device="cpu", verbose=0)
+    model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default logger makes a folder in /tmp
     counter = CountSuccesses()
     model.learn(total_timesteps=frames, callback=counter)
     env = make_gym_env(task)

@@ -9,6 +9,7 @@ from vacerl_rl.algos.ppo import PPOConfig, PPOUpdater, make_ppo_models
 from vacerl_rl.envs import make_env, make_gym_env
 
 sb3 = pytest.importorskip("stable_baselines3")
+from stable_baselines3.common.logger import Logger  # noqa: E402
 
 
 def _linears(seq):
@@ -20,6 +21,7 @@ def _sb3_after_one_update(task: str, n_steps: int, n_epochs: int, seed: int):
     rollout as a torchrl tensordict, SB3's advantages and SB3's initial weights."""
     model = sb3.PPO("MlpPolicy", make_gym_env(task), n_steps=n_steps, batch_size=n_steps, n_epochs=n_epochs,
                     ent_coef=0.001, seed=seed, device="cpu", verbose=0)
+    model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default logger makes a folder in /tmp
     p = model.policy
     initial = [(lin.weight.detach().clone(), lin.bias.detach().clone())
                for lin in _linears(p.mlp_extractor.policy_net) + [p.action_net]
