@@ -2,9 +2,11 @@
 
 Reads ``multirun/table1_<row>/*/metrics.csv`` and its variants' ``multirun/table1_<row>_<tag>/`` (finished runs and the evaluations an interrupted
 run logged before its checkpoint), writes ``experiments/results/<row>_curves.png`` and a markdown
-table of the same points.
+table of the same points. ``--tags`` keeps only the named sweeps (``""`` for the untagged one) and
+``--name`` names the files ``<name>_curves.*``, so one set of runs gets its own figure.
 
     python experiments/learning_curves.py --row mg1
+    python experiments/learning_curves.py --row mg1 --tags defaults baselines --name mg1_defaults
 """
 
 from __future__ import annotations
@@ -24,20 +26,22 @@ REPO = Path(__file__).resolve().parent.parent
 SOLVED = 0.9
 
 
-def run_dirs(row: str) -> list[tuple[Path, str]]:
+def run_dirs(row: str, tags: list[str] | None = None) -> list[tuple[Path, str]]:
     """The run directories of a row and their sweep's tag: ``multirun/table1_<row>/`` (no tag) and
-    its variants ``table1_<row>_<tag>/``."""
+    its variants ``table1_<row>_<tag>/``; only the sweeps of ``tags`` when given."""
     base = REPO / "multirun" / f"table1_{row}"
     sweeps = [(base, ""), *((d, d.name[len(base.name) + 1:]) for d in sorted(base.parent.glob(f"table1_{row}_*")))]
+    if tags is not None:
+        sweeps = [(d, tag) for d, tag in sweeps if tag in tags]
     return [(m.parent, tag) for s, tag in sweeps for m in sorted(s.glob("*/metrics.csv"))]
 
 
-def curves(row: str) -> dict[tuple[str, int], tuple[list[tuple[int, float]], bool]]:
+def curves(row: str, tags: list[str] | None = None) -> dict[tuple[str, int], tuple[list[tuple[int, float]], bool]]:
     """``(method label, seed) -> (points, finished)``. A VACERL run of a tagged sweep is labelled with
     the tag too (two variants of one method stay apart), a run with the Noisy-TV action says so; a
     baseline's later run replaces an earlier one."""
     out: dict[tuple[str, int], tuple[list[tuple[int, float]], bool]] = {}
-    for d, tag in run_dirs(row):
+    for d, tag in run_dirs(row, tags):
         cfg = OmegaConf.load(d / ".hydra" / "config.yaml")
         with open(d / "metrics.csv") as f:
             points = [(int(r["frames"]), float(r["eval_return"])) for r in csv.DictReader(f)]
@@ -56,10 +60,14 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     p = argparse.ArgumentParser()
     p.add_argument("--row", default="mg1")
+    p.add_argument("--tags", nargs="+", default=None, help="only these sweeps (\"\" for multirun/table1_<row>/)")
+    p.add_argument("--name", default=None, help="write <name>_curves.{png,md} (default: the row)")
     args = p.parse_args()
-    data = curves(args.row)
+    name = args.name or args.row
+    data = curves(args.row, args.tags)
     if not data:
-        raise SystemExit(f"no metrics.csv under multirun/table1_{args.row}/")
+        where = f" in the sweeps {args.tags}" if args.tags is not None else ""
+        raise SystemExit(f"no metrics.csv under multirun/table1_{args.row}*/{where}")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -87,9 +95,11 @@ def main() -> None:
         ax.legend(fontsize=7)
     fig.tight_layout()
     results = REPO / "experiments" / "results"
-    fig.savefig(results / f"{args.row}_curves.png", dpi=120)
-    lines = [f"# {args.row} learning curves: eval return (50 episodes) at each evaluation", "",
-             f"`python experiments/learning_curves.py --row {args.row}`",
+    fig.savefig(results / f"{name}_curves.png", dpi=120)
+    flags = (" --tags " + " ".join(t or '""' for t in args.tags) if args.tags is not None else "") + (
+        f" --name {args.name}" if args.name else "")
+    lines = [f"# {name} learning curves: eval return (50 episodes) at each evaluation", "",
+             f"`python experiments/learning_curves.py --row {args.row}{flags}`",
              f"Commit: {head_commit()} (the code of each cell: findings.md).", "",
              "| method | seed | finished | frames: return |", "|---|---|---|---|"]
     for (method, seed), (pts, finished) in sorted(data.items()):
@@ -106,7 +116,7 @@ def main() -> None:
         first = ", ".join(f"s{seed} " + next((f"{f // 1000}k" for f, r in pts if r >= SOLVED), "-")
                           for seed, pts, _ in runs)
         lines.append(f"| {method} | {len(runs)} ({sum(done for _, _, done in runs)}) | {last} | {first} |")
-    (results / f"{args.row}_curves.md").write_text("\n".join(lines) + "\n")
+    (results / f"{name}_curves.md").write_text("\n".join(lines) + "\n")
     log.info("\n".join(lines))
 
 
