@@ -155,6 +155,7 @@ def main() -> None:
     p.add_argument("--reps", type=int, default=2, help="interleaved pairs for --phase1-buckets")
     p.add_argument("--tf-max-episodes", type=int, default=None, help="causal.tf_max_episodes (default: every episode)")
     p.add_argument("--scm-hidden", type=int, default=None, help="causal.scm_hidden (default: the config's)")
+    p.add_argument("--tf-epochs", type=int, default=None, help="causal.tf_epochs (default: the config's)")
     p.add_argument("--buffer-cache", type=Path, default=None,
                    help="--case mg1 | mg2: load the late buffer from this file, or build it and save it there")
     p.add_argument("--scm-steps", type=int, nargs="+", default=None, metavar="HIDDEN",
@@ -185,7 +186,7 @@ def main() -> None:
                  lengths.median(), time.perf_counter() - t0)
     else:
         eps, n_actions, mode, M = buffer(args.case)
-    options = {"scm_hidden": args.scm_hidden} if args.scm_hidden is not None else {}
+    options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("tf_epochs", args.tf_epochs)) if v is not None}
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600,
                                                tf_max_episodes=args.tf_max_episodes, **options),
                          n_actions, seed=0)
@@ -194,9 +195,9 @@ def main() -> None:
     wall = time.perf_counter() - t0
     info = cd.last_info
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    log.info("case %s: T=%d  phase1 %.1fs  phase2 %.1fs  phase3 %.2fs  total %.1fs  samples %d (raw %d)  "
-             "peak RSS %.0f MiB  nodes %d edges %d height %d", args.case, args.T, info["phase1_s"],
-             info["phase2_s"], info["phase3_s"], wall, info["scm_samples"], info["scm_raw_samples"], peak,
+    log.info("case %s: T=%d  phase1 %.1fs (%d Transformer epochs)  phase2 %.1fs  phase3 %.2fs  total %.1fs  "
+             "samples %d (raw %d)  peak RSS %.0f MiB  nodes %d edges %d height %d", args.case, args.T,
+             info["phase1_s"], info["tf_epochs_run"], info["phase2_s"], info["phase3_s"], wall, info["scm_samples"], info["scm_raw_samples"], peak,
              info["nodes"], info["edges"], info["height"])
     log.info("graph digest %s", graph_digest(cd.graph))
 

@@ -230,6 +230,58 @@ def test_phase1_max_episodes_bounds_an_epoch_and_leaves_small_buffers_as_they_we
         CausalDiscoveryConfig(tf_max_episodes=0)
 
 
+def test_phase1_training_stops_after_the_first_epoch_on_a_plateau():
+    from vacerl_rl.causal.attention import StepTransformer, train_step_transformer
+
+    g = torch.Generator().manual_seed(0)
+    steps = 0.1 * torch.randn(24, 10, 6, generator=g)
+    lengths = torch.full((24,), 10)
+    steps[:, 9] = torch.tensor([1.0, 0, 0, 0, 1, 0])  # one goal step: a constant target, learned fast
+
+    def losses(stop_tol):
+        torch.manual_seed(0)
+        return train_step_transformer(StepTransformer(6, max_len=10, d_model=16), steps, lengths, 60, 8, 1e-2,
+                                      torch.Generator().manual_seed(1), stop_tol=stop_tol)
+
+    full, stopped = losses(None), losses(0.1)
+    assert len(full) == 60
+    assert 1 < len(stopped) < 60
+    assert stopped == full[: len(stopped)]  # the same epochs, cut at the first plateau
+    gains = [(a - b) / a for a, b in zip(stopped, stopped[1:])]
+    assert all(x >= 0.1 for x in gains[:-1]) and gains[-1] < 0.1
+    with pytest.raises(ValueError, match="causal.tf_stop_tol=1.5"):
+        CausalDiscoveryConfig(tf_stop_tol=1.5)
+
+
+def test_phase2_draws_the_same_numbers_however_long_phase1_trained():
+    """Each phase seeds its own stream: two stages that differ only in Phase 1's epochs and pick
+    the same nodes learn the same η."""
+    eps = synthetic_episodes([[A], [B], [C]], G, 30, seed=0, n_failures=30)
+    graphs = []
+    for epochs in (1, 3):
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=6, T=1, F_s=40, Q_s=40, tf_epochs=epochs, tf_stop_tol=None),
+                             n_actions=4, seed=0)
+        cd(eps)
+        graphs.append(cd.graph)
+        assert cd.last_info["tf_epochs_run"] == epochs
+    assert torch.equal(graphs[0].steps, graphs[1].steps)
+    assert torch.equal(graphs[0].eta, graphs[1].eta)
+
+
+def test_the_attention_baseline_trains_phase1_for_every_epoch():
+    from vacerl_rl.exploration import make_exploration
+    from vacerl_rl.exploration.attention import AttentionConfig
+    from vacerl_rl.exploration.base import RunContext
+    from vacerl_rl.exploration.vacerl import VACERLConfig
+
+    causal = CausalDiscoveryConfig(tf_stop_tol=0.1)
+    ctx = RunContext("vector", (16,), 4, 100, 0, torch.Generator(), causal)
+    method = make_exploration(AttentionConfig(), ctx)
+    assert method.rounds.stage.cfg.tf_stop_tol is None
+    assert causal.tf_stop_tol == 0.1  # the run's config is left as it was
+    assert make_exploration(VACERLConfig(), ctx).rounds.stage.cfg.tf_stop_tol == 0.1
+
+
 def test_phase1_length_buckets_leave_attention_scores_per_episode():
     from vacerl_rl.causal.attention import StepTransformer, attention_scores
 

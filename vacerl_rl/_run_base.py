@@ -39,7 +39,7 @@ CHECKPOINT = "checkpoint.pt"
 CHECKPOINT_FORMAT = 2
 #: the columns of ``rounds.csv``
 ROUND_FIELDS = ["round", "frames", "episodes", "nodes", "edges", "height", "tree_nodes", "discovery_s",
-                "phase1_s", "phase2_s", "phase3_s", "reward_factor"]
+                "phase1_s", "phase2_s", "phase3_s", "reward_factor", "tf_epochs_run"]
 
 
 def seed_everything(seed: int) -> None:

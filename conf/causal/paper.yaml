@@ -1,5 +1,6 @@
 # Causal discovery as the paper writes it: crucial steps ranked by the attention score D, the tree's
-# edges in attention order only, no rule that reads failed episodes, depth by the shortest route to the goal
+# edges in attention order only, no rule that reads failed episodes, depth by the shortest route to the goal,
+# the Transformer trained for every one of tf_epochs
 defaults:
   - default
   - _self_
@@ -10,3 +11,4 @@ min_contrast: null
 support_order_tol: null
 min_precedence: null
 explain_away: null
+tf_stop_tol: null

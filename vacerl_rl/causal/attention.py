@@ -121,14 +121,16 @@ def _batches(src_len: torch.Tensor, batch_size: int, length_buckets: bool,
 def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths: torch.Tensor,
                            epochs: int, batch_size: int, lr: float,
                            generator: torch.Generator | None = None, length_buckets: bool = True,
-                           max_episodes: int | None = None) -> list[float]:
+                           max_episodes: int | None = None, stop_tol: float | None = None) -> list[float]:
     """Trains on all episodes in shuffled padded mini-batches; returns the mean loss per epoch.
 
     ``length_buckets``: mini-batches of episodes of similar length (see :func:`_batches`; False
-    gives the uniformly shuffled batches of releases before it, and their numbers).
+    gives uniformly shuffled batches).
     ``max_episodes``: with more episodes than this, each epoch trains on a uniform draw of this many
     (without replacement, from ``generator``), so an epoch's cost stops growing with the buffer;
     with fewer, every episode, and the same numbers as without it.
+    ``stop_tol``: stop after the first epoch whose mean loss is less than ``stop_tol`` times the
+    previous epoch's below it (a plateau); ``None``: every epoch.
     """
     src, pad, target = _sources(steps, lengths)
     src_len = (~pad).sum(-1)
@@ -152,6 +154,8 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
             opt.step()
             total += float(loss.detach()) * idx.numel()
         losses.append(total / (n if chosen is None else chosen.numel()))
+        if stop_tol is not None and len(losses) > 1 and losses[-2] - losses[-1] < stop_tol * losses[-2]:
+            break
     model.eval()
     return losses
 

@@ -8,6 +8,7 @@ import warnings
 from dataclasses import asdict, dataclass, field, replace
 from typing import List, Optional
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
@@ -41,6 +42,18 @@ SCORES = ("attention", "support", "contrast", "support_contrast", "contrast_atte
 log = logging.getLogger(__name__)
 
 
+def phase_seed(seed: int, round_: int, phase: int) -> int:
+    """The seed of one phase of one round: distinct for every ``(seed, round, phase)``, so a run's
+    rounds, two runs' seeds and a round's two phases draw from unrelated streams (a change in how
+    much Phase 1 draws does not move Phase 2's numbers).
+
+    Examples:
+        >>> phase_seed(0, 1, 2) == phase_seed(1, 0, 2)
+        False
+    """
+    return int(np.random.SeedSequence([int(seed), int(round_), int(phase)]).generate_state(1)[0])
+
+
 @dataclass
 class CausalDiscoveryConfig:
     """Hyperparameters of one discovery round (paper Table A.1 defaults); the ``causal`` config group.
@@ -63,6 +76,9 @@ class CausalDiscoveryConfig:
         tf_max_episodes: with more successful episodes than this, each epoch trains on a uniform
             draw of this many, so Phase 1's cost stops growing with the buffer (``None``: every
             episode; docs/design.md, "Speed").
+        tf_stop_tol: training stops after the first epoch whose mean loss is less than this
+            fraction below the previous epoch's, at most ``tf_epochs`` (``None``: every one of
+            ``tf_epochs``, the paper's; docs/design.md, "Speed").
         attention_source: ``"decoder"`` (cross-attention from the query; the default, see
             docs/design.md) or
             ``"encoder"`` (last encoder layer, from the last real position).
@@ -163,6 +179,7 @@ class CausalDiscoveryConfig:
     tf_batch: int = 32
     tf_length_buckets: bool = True
     tf_max_episodes: Optional[int] = None
+    tf_stop_tol: Optional[float] = 0.1
     attention_source: str = "decoder"
     lr_delta: float = 5e-3
     lr_eta: float = 5e-3
@@ -216,6 +233,9 @@ class CausalDiscoveryConfig:
                      "min_support", "encode_above", "encode_dim"):
             v = getattr(self, name)
             check(f"causal.{name}", v, int(v) >= 1, "an integer >= 1")
+        if self.tf_stop_tol is not None:
+            check("causal.tf_stop_tol", self.tf_stop_tol, 0.0 <= self.tf_stop_tol < 1.0,
+                  "a number in [0, 1), or null (every one of tf_epochs)")
         if self.tf_max_episodes is not None:
             check("causal.tf_max_episodes", self.tf_max_episodes, int(self.tf_max_episodes) >= 1,
                   "an integer >= 1, or null (every episode)")
@@ -531,14 +551,14 @@ class CausalDiscovery(TensorDictModuleBase):
         cfg = self.cfg
         E, L, Dm = steps.shape
         with torch.random.fork_rng():
-            torch.manual_seed(self.seed + self.round)
-            gen = torch.Generator().manual_seed(self.seed + self.round)
+            torch.manual_seed(phase_seed(self.seed, self.round, 1))
+            gen = torch.Generator().manual_seed(phase_seed(self.seed, self.round, 1))
             # Phase 1
             t0 = time.perf_counter()
             if self._tf is None or not cfg.warm_start or self._tf.embed.in_features != Dm or self._tf.max_len < L:
                 self._tf = StepTransformer(Dm, max_len=max(L, 1))
             losses = train_step_transformer(self._tf, steps, lengths, cfg.tf_epochs, cfg.tf_batch, cfg.lr_tf, gen,
-                                            cfg.tf_length_buckets, cfg.tf_max_episodes)
+                                            cfg.tf_length_buckets, cfg.tf_max_episodes, cfg.tf_stop_tol)
             scores = attention_scores(self._tf, steps, lengths, source=cfg.attention_source,
                                       length_buckets=cfg.tf_length_buckets)
             node_steps, node_scores, dictionary = self._nodes(steps, lengths, scores, *failures, info)
@@ -548,8 +568,11 @@ class CausalDiscovery(TensorDictModuleBase):
             node[torch.arange(E), lengths - 1] = 0
             info["phase1_s"] = time.perf_counter() - t0
             info["tf_loss"] = losses[-1] if losses else float("nan")
+            info["tf_epochs_run"] = len(losses)
             # Phase 2
             t0 = time.perf_counter()
+            torch.manual_seed(phase_seed(self.seed, self.round, 2))
+            gen = torch.Generator().manual_seed(phase_seed(self.seed, self.round, 2))
             fs, fm = failures
             if cfg.scm_failures and fs.shape[0] > 0:
                 all_steps, all_node, targets = self._with_failures(steps, node, fs, fm, node_steps)

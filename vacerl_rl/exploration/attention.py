@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from torchrl.envs.transforms import Compose
 
@@ -31,13 +31,15 @@ class AttentionConfig(ExplorationConfig):
 @register
 class AttentionExploration(DiscoveryMethod):
     """Rounds as VACERL's (the ``causal`` stage on the success buffer); the bonus reads the round's
-    attention dictionary, not its graph's edges."""
+    attention dictionary, not its graph's edges. The bonus is the attention itself, so the stage's
+    Transformer trains every one of ``causal.tf_epochs`` epochs (``causal.tf_stop_tol`` is not
+    applied; docs/design.md, "Speed")."""
 
     name = "attention"
     config_class = AttentionConfig
 
     def __init__(self, cfg: AttentionConfig, ctx: RunContext) -> None:
-        super().__init__(cfg, ctx)
+        super().__init__(cfg, replace(ctx, causal=replace(ctx.causal, tf_stop_tol=None)))
         self.bonus = AttentionRewardTransform(alpha=cfg.alpha, mode=ctx.causal.mode, phi_sim=ctx.causal.phi_sim,
                                               n_actions=ctx.n_actions)
         self.transform = Compose(self.bonus, AddIntrinsicReward())
