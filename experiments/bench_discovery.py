@@ -156,8 +156,8 @@ def main() -> None:
     p.add_argument("--tf-max-episodes", type=int, default=None, help="causal.tf_max_episodes (default: every episode)")
     p.add_argument("--scm-hidden", type=int, default=None, help="causal.scm_hidden (default: the config's)")
     p.add_argument("--tf-epochs", type=int, default=None, help="causal.tf_epochs (default: the config's)")
-    p.add_argument("--tf-stop-tol", type=lambda v: None if v == "none" else float(v), default=0.1,
-                   help="causal.tf_stop_tol, or none (every epoch); default 0.1, the config's")
+    p.add_argument("--tf-stop-tol", type=lambda v: None if v == "none" else float(v), default="config",
+                   help="causal.tf_stop_tol, or none (every epoch); default: the config's")
     p.add_argument("--buffer-cache", type=Path, default=None,
                    help="--case mg1 | mg2: load the late buffer from this file, or build it and save it there")
     p.add_argument("--scm-steps", type=int, nargs="+", default=None, metavar="HIDDEN",
@@ -189,7 +189,8 @@ def main() -> None:
     else:
         eps, n_actions, mode, M = buffer(args.case)
     options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("tf_epochs", args.tf_epochs)) if v is not None}
-    options["tf_stop_tol"] = args.tf_stop_tol
+    if args.tf_stop_tol != "config":
+        options["tf_stop_tol"] = args.tf_stop_tol
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600,
                                                tf_max_episodes=args.tf_max_episodes, **options),
                          n_actions, seed=0)
