@@ -145,6 +145,11 @@ def scm_steps(hiddens: list[int], steps: int = 200, M: int = 20, S: int = 7620) 
                  "%.1f s; %.2fx the first width's time", hidden, f * 1e3, q * 1e3, 600 * (f + q), (f + q) / base)
 
 
+def _stop_tol(value: str):
+    """``--tf-stop-tol``: a number, ``none`` (every epoch) or ``config`` (the config's default)."""
+    return {"none": None, "config": "config"}[value] if value in ("none", "config") else float(value)
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--case", choices=["a", "b", *LATE], default="a")
@@ -156,7 +161,7 @@ def main() -> None:
     p.add_argument("--tf-max-episodes", type=int, default=None, help="causal.tf_max_episodes (default: every episode)")
     p.add_argument("--scm-hidden", type=int, default=None, help="causal.scm_hidden (default: the config's)")
     p.add_argument("--tf-epochs", type=int, default=None, help="causal.tf_epochs (default: the config's)")
-    p.add_argument("--tf-stop-tol", type=lambda v: None if v == "none" else float(v), default="config",
+    p.add_argument("--tf-stop-tol", type=_stop_tol, default="config",
                    help="causal.tf_stop_tol, or none (every epoch); default: the config's")
     p.add_argument("--buffer-cache", type=Path, default=None,
                    help="--case mg1 | mg2: load the late buffer from this file, or build it and save it there")
