@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Callable
+
 import torch
 from torch import nn
 
@@ -121,7 +123,8 @@ def _batches(src_len: torch.Tensor, batch_size: int, length_buckets: bool,
 def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths: torch.Tensor,
                            epochs: int, batch_size: int, lr: float,
                            generator: torch.Generator | None = None, length_buckets: bool = True,
-                           max_episodes: int | None = None, stop_tol: float | None = None) -> list[float]:
+                           max_episodes: int | None = None, stop_tol: float | None = None,
+                           on_epoch: Callable[[int, float], None] | None = None) -> list[float]:
     """Trains on all episodes in shuffled padded mini-batches; returns the mean loss per epoch.
 
     ``length_buckets``: mini-batches of episodes of similar length (see :func:`_batches`; False
@@ -131,6 +134,8 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
     with fewer, every episode, and the same numbers as without it.
     ``stop_tol``: stop after the first epoch whose mean loss is less than ``stop_tol`` times the
     previous epoch's below it (a plateau); ``None``: every epoch.
+    ``on_epoch(epoch, loss)``: called after each epoch (from 1), the model in eval mode; training
+    goes on in train mode.
     """
     src, pad, target = _sources(steps, lengths)
     src_len = (~pad).sum(-1)
@@ -154,6 +159,10 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
             opt.step()
             total += float(loss.detach()) * idx.numel()
         losses.append(total / (n if chosen is None else chosen.numel()))
+        if on_epoch is not None:
+            model.eval()
+            on_epoch(len(losses), losses[-1])
+            model.train()
         if stop_tol is not None and len(losses) > 1 and losses[-2] - losses[-1] < stop_tol * losses[-2]:
             break
     model.eval()
