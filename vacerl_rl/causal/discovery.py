@@ -34,7 +34,7 @@ SUBSTITUTE_MARGIN = 0.5
 #: the smallest std a whitened dimension is divided by (a constant dimension stays near 0)
 WHITEN_MIN_STD = 1e-3
 
-__all__ = ["CausalDiscoveryConfig", "CausalDiscovery", "SCORES", "STEP_INPUTS"]
+__all__ = ["CausalDiscoveryConfig", "CausalDiscovery", "SCORES", "STEP_INPUTS", "phase_seed"]
 
 #: the Phase 1 scores that rank the candidate steps (docs/design.md, "Phase 1")
 SCORES = ("attention", "support", "contrast", "support_contrast", "contrast_attention")
@@ -46,6 +46,11 @@ def phase_seed(seed: int, round_: int, phase: int) -> int:
     """The seed of one phase of one round: distinct for every ``(seed, round, phase)``, so a run's
     rounds, two runs' seeds and a round's two phases draw from unrelated streams (a change in how
     much Phase 1 draws does not move Phase 2's numbers).
+
+    Args:
+        seed: the stage's seed (the run's).
+        round_: the round, from 0.
+        phase: 1 or 2.
 
     Examples:
         >>> phase_seed(0, 1, 2) == phase_seed(1, 0, 2)
