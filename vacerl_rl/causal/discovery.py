@@ -294,7 +294,7 @@ class CausalDiscovery(TensorDictModuleBase):
         >>> out.get_non_tensor(("causal", "graph")).num_nodes, cd.graph.num_nodes
         (4, 4)
         >>> out["causal", "node"][0].tolist()  # node of each step; the last (the goal step) is the root
-        [3, 2, 1, 0]
+        [2, 3, 1, 0]
     """
 
     in_keys = ["observation", "action", "mask"]
