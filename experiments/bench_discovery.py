@@ -66,14 +66,20 @@ def buffer(case: str):
 LATE = {"mg1": ("MG-1", 20, 250, 500, 100), "mg2": ("MG-2", 70, 470, 500, 100)}
 
 
-def late_buffer(case: str):
-    """A late buffer of MG-1 or MG-2 (see the module docstring) as one padded TensorDict."""
+def late_buffer(case: str, cache: Path | None = None):
+    """A late buffer of MG-1 or MG-2 (see the module docstring) as one padded TensorDict, and its M;
+    loaded from ``cache`` when that file exists, else built (and saved there when given)."""
     from vacerl_rl.envs.scripted import random_episodes, scripted_episodes, with_failures
 
+    if cache is not None and cache.exists():
+        return torch.load(cache, weights_only=False)
     task, M, detour, n_succ, n_fail = LATE[case]
     succ = scripted_episodes(task, list(range(n_succ)), detour=detour)
     fail = random_episodes(task, list(range(10_000, 10_000 + n_fail)))
-    return with_failures(succ, fail), M
+    out = with_failures(succ, fail), M
+    if cache is not None:
+        torch.save(out, cache)
+    return out
 
 
 def graph_digest(graph) -> str:
@@ -180,12 +186,7 @@ def main() -> None:
         return
     if args.case in LATE:
         t0 = time.perf_counter()
-        if args.buffer_cache is not None and args.buffer_cache.exists():
-            eps, M = torch.load(args.buffer_cache, weights_only=False)
-        else:
-            eps, M = late_buffer(args.case)
-            if args.buffer_cache is not None:
-                torch.save((eps, M), args.buffer_cache)
+        eps, M = late_buffer(args.case, args.buffer_cache)
         n_actions, mode = 6, "obs_cos"
         lengths = eps["mask"].sum(-1).float()
         log.info("case %s: %d episodes (%d failed), %.0f-%.0f steps (median %.0f), made in %.0fs", args.case,

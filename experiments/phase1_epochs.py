@@ -34,12 +34,7 @@ def main() -> None:
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
-    if args.buffer_cache is not None and args.buffer_cache.exists():
-        eps, M = torch.load(args.buffer_cache, weights_only=False)
-    else:
-        eps, M = late_buffer(args.case)
-        if args.buffer_cache is not None:
-            torch.save((eps, M), args.buffer_cache)
+    eps, M = late_buffer(args.case, args.buffer_cache)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode="obs_cos"), 6, seed=0)
     cfg = cd.cfg
     all_steps, all_mask = cd._step_vectors(eps)
