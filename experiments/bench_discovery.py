@@ -151,11 +151,6 @@ def scm_steps(hiddens: list[int], steps: int = 200, M: int = 20, S: int = 7620) 
                  "%.1f s; %.2fx the first width's time", hidden, f * 1e3, q * 1e3, 600 * (f + q), (f + q) / base)
 
 
-def _stop_tol(value: str):
-    """``--tf-stop-tol``: a number, ``none`` (every epoch) or ``config`` (the config's default)."""
-    return {"none": None, "config": "config"}[value] if value in ("none", "config") else float(value)
-
-
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--case", choices=["a", "b", *LATE], default="a")
@@ -167,7 +162,7 @@ def main() -> None:
     p.add_argument("--tf-max-episodes", type=int, default=None, help="causal.tf_max_episodes (default: every episode)")
     p.add_argument("--scm-hidden", type=int, default=None, help="causal.scm_hidden (default: the config's)")
     p.add_argument("--tf-epochs", type=int, default=None, help="causal.tf_epochs (default: the config's)")
-    p.add_argument("--tf-stop-tol", type=_stop_tol, default="config",
+    p.add_argument("--tf-stop-tol", default=None,
                    help="causal.tf_stop_tol, or none (every epoch); default: the config's")
     p.add_argument("--buffer-cache", type=Path, default=None,
                    help="--case mg1 | mg2: load the late buffer from this file, or build it and save it there")
@@ -195,8 +190,8 @@ def main() -> None:
     else:
         eps, n_actions, mode, M = buffer(args.case)
     options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("tf_epochs", args.tf_epochs)) if v is not None}
-    if args.tf_stop_tol != "config":
-        options["tf_stop_tol"] = args.tf_stop_tol
+    if args.tf_stop_tol is not None:  # unset: the config's
+        options["tf_stop_tol"] = None if args.tf_stop_tol.lower() == "none" else float(args.tf_stop_tol)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600,
                                                tf_max_episodes=args.tf_max_episodes, **options),
                          n_actions, seed=0)

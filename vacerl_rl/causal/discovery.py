@@ -552,12 +552,18 @@ class CausalDiscovery(TensorDictModuleBase):
         out[seen] = obs[rows[first[seen] // L], first[seen] % L].reshape(int(seen.sum()), -1).float()
         return out
 
+    def _seed_phase(self, phase: int) -> torch.Generator:
+        """Seeds torch's global RNG (initial weights, dropout) for one phase of this round and
+        returns a generator on the same seed (batches, graph samples)."""
+        seed = phase_seed(self.seed, self.round, phase)
+        torch.manual_seed(seed)
+        return torch.Generator().manual_seed(seed)
+
     def _discover(self, episodes, steps, mask, lengths, failures, info, view_rows=None) -> None:
         cfg = self.cfg
         E, L, Dm = steps.shape
         with torch.random.fork_rng():
-            torch.manual_seed(phase_seed(self.seed, self.round, 1))
-            gen = torch.Generator().manual_seed(phase_seed(self.seed, self.round, 1))
+            gen = self._seed_phase(1)
             # Phase 1
             t0 = time.perf_counter()
             if self._tf is None or not cfg.warm_start or self._tf.embed.in_features != Dm or self._tf.max_len < L:
@@ -576,8 +582,7 @@ class CausalDiscovery(TensorDictModuleBase):
             info["tf_epochs_run"] = len(losses)
             # Phase 2
             t0 = time.perf_counter()
-            torch.manual_seed(phase_seed(self.seed, self.round, 2))
-            gen = torch.Generator().manual_seed(phase_seed(self.seed, self.round, 2))
+            gen = self._seed_phase(2)
             fs, fm = failures
             if cfg.scm_failures and fs.shape[0] > 0:
                 all_steps, all_node, targets = self._with_failures(steps, node, fs, fm, node_steps)
