@@ -3,15 +3,19 @@
     python experiments/table1.py run --row fl4x4 --seeds 0 1 2 3 4 --jobs 2
     python experiments/table1.py run --row fl4x4 --methods vacerl --tag ep exploration.once_per_episode=true
     python experiments/table1.py table            # writes experiments/results/table1.md
+    python experiments/table1.py runs --row mg2 --tags baselines defaults   # one line per run
 
 ``run`` is one Hydra multirun (joblib launcher) per row into ``multirun/table1_<row>/``; ``table``
 reads every ``summary.json`` there and prints mean ± std (×100) of the final evaluation return
-over seeds, beside the paper's numbers.
+over seeds, beside the paper's numbers; ``runs`` prints a markdown line per run directory of the
+given sweeps (finished or not): its evaluations, training successes, largest batch-mean intrinsic
+reward per step and wall seconds.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import logging
 import statistics
@@ -101,6 +105,36 @@ def table(args) -> None:
     log.info("\n%s\nwritten to %s", text, out)
 
 
+def _column(path: Path, name: str | None = None) -> list[float]:
+    """A column of a run's CSV file: ``name`` of ``metrics.csv``, or the value of a logger scalar file
+    (``logs/scalars/<key>.csv``: ``step,value`` lines, no header); empty when the file is missing."""
+    if not path.exists():
+        return []
+    with path.open() as f:
+        if name is None:
+            return [float(row[1]) for row in csv.reader(f) if len(row) == 2]
+        return [float(r[name]) for r in csv.DictReader(f) if r.get(name) not in (None, "")]
+
+
+def runs_table(args) -> None:
+    lines = ["| method | seed | finished | evaluations | training successes | max intrinsic reward per step | wall s |",
+             "|---|---|---|---|---|---|---|"]
+    for tag in args.tags:
+        sweep = REPO / "multirun" / f"table1_{args.row}_{tag}"
+        if not sweep.is_dir():
+            raise SystemExit(f"no sweep directory {sweep}; run `table1.py run --row {args.row} --tag {tag}` first")
+        for d in sorted(p for p in sweep.iterdir() if (p / "metrics.csv").exists()):
+            cfg = OmegaConf.load(d / ".hydra" / "config.yaml")
+            summary = json.loads((d / "summary.json").read_text()) if (d / "summary.json").exists() else {}
+            evals = ", ".join(f"{v:.2f}" for v in _column(d / "metrics.csv", "eval_return"))
+            successes = _column(d / "metrics.csv", "train_success_episodes")
+            bonus = _column(d / "logs" / "scalars" / "intrinsic_reward.csv")
+            wall = f"{summary['wall_s']:.0f}" if summary else "–"
+            lines.append(f"| {method_label(cfg)} | {cfg.seed} | {'yes' if summary else 'no'} | {evals} | "
+                         f"{int(successes[-1]) if successes else 0} | {f'{max(bonus):.2g}' if bonus else '–'} | {wall} |")
+    print("\n".join(lines))
+
+
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     p = argparse.ArgumentParser()
@@ -117,8 +151,11 @@ def main() -> None:
     r.add_argument("extra", nargs="*", help="further Hydra overrides (before the flags: "
                    "run --row mg2 algo.num_envs=16 --seeds 0)")
     sub.add_parser("table")
+    rs = sub.add_parser("runs")
+    rs.add_argument("--row", choices=sorted(ROWS), required=True)
+    rs.add_argument("--tags", nargs="+", required=True, help="the sweeps multirun/table1_<row>_<tag>")
     args = p.parse_args()
-    run(args) if args.cmd == "run" else table(args)
+    {"run": run, "table": table, "runs": runs_table}[args.cmd](args)
 
 
 if __name__ == "__main__":
