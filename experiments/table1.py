@@ -9,7 +9,8 @@
 reads every ``summary.json`` there and prints mean ± std (×100) of the final evaluation return
 over seeds, beside the paper's numbers; ``runs`` prints a markdown line per run directory of the
 given sweeps (finished or not): its evaluations, training successes, largest batch-mean intrinsic
-reward per step and wall seconds.
+reward per step, the tree's nodes at each discovery round (``rounds.csv``; "–" for a method without
+one) and wall seconds.
 """
 
 from __future__ import annotations
@@ -117,8 +118,8 @@ def _column(path: Path, name: str | None = None) -> list[float]:
 
 
 def runs_table(args) -> None:
-    lines = ["| method | seed | finished | evaluations | training successes | max intrinsic reward per step | wall s |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| method | seed | finished | evaluations | training successes | max intrinsic reward per step "
+             "| tree nodes per round | wall s |", "|---|---|---|---|---|---|---|---|"]
     for tag in args.tags:
         sweep = REPO / "multirun" / f"table1_{args.row}_{tag}"
         if not sweep.is_dir():
@@ -129,9 +130,11 @@ def runs_table(args) -> None:
             evals = ", ".join(f"{v:.2f}" for v in _column(d / "metrics.csv", "eval_return"))
             successes = _column(d / "metrics.csv", "train_success_episodes")
             bonus = _column(d / "logs" / "scalars" / "intrinsic_reward.csv")
+            trees = ", ".join(str(int(v)) for v in _column(d / "rounds.csv", "tree_nodes")) or "–"
             wall = f"{summary['wall_s']:.0f}" if summary else "–"
             lines.append(f"| {method_label(cfg)} | {cfg.seed} | {'yes' if summary else 'no'} | {evals} | "
-                         f"{int(successes[-1]) if successes else 0} | {f'{max(bonus):.2g}' if bonus else '–'} | {wall} |")
+                         f"{int(successes[-1]) if successes else 0} | {f'{max(bonus):.2g}' if bonus else '–'} | "
+                         f"{trees} | {wall} |")
     print("\n".join(lines))
 
 
