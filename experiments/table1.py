@@ -9,8 +9,8 @@
 reads every ``summary.json`` there and prints mean ± std (×100) of the final evaluation return
 over seeds, beside the paper's numbers; ``runs`` prints a markdown line per run directory of the
 given sweeps (finished or not): its evaluations, training successes, largest batch-mean intrinsic
-reward per step, the tree's nodes at each discovery round (``rounds.csv``; "–" for a method without
-one) and wall seconds.
+reward per step, the tree's nodes at each discovery round (``rounds.csv``; "–" for a method whose rounds
+build no graph) and wall seconds.
 """
 
 from __future__ import annotations
@@ -130,7 +130,9 @@ def runs_table(args) -> None:
             evals = ", ".join(f"{v:.2f}" for v in _column(d / "metrics.csv", "eval_return"))
             successes = _column(d / "metrics.csv", "train_success_episodes")
             bonus = _column(d / "logs" / "scalars" / "intrinsic_reward.csv")
-            trees = ", ".join(str(int(v)) for v in _column(d / "rounds.csv", "tree_nodes")) or "–"
+            trees = ", ".join(str(int(v)) for v in _column(d / "rounds.csv", "tree_nodes"))
+            if not any(_column(d / "rounds.csv", "nodes")):  # a method whose rounds build no graph (CAI)
+                trees = "–"
             wall = f"{summary['wall_s']:.0f}" if summary else "–"
             lines.append(f"| {method_label(cfg)} | {cfg.seed} | {'yes' if summary else 'no'} | {evals} | "
                          f"{int(successes[-1]) if successes else 0} | {f'{max(bonus):.2g}' if bonus else '–'} | "
