@@ -91,6 +91,7 @@ def main() -> None:
                     label=base if seed == min(s for m, s in data if m == method) else None)
         ax.set_xlabel("frames")
         ax.set_ylabel("eval return (50 episodes)")
+        ax.set_ylim(-0.05, 1.05)  # every Table 1 task pays 1 for its goal: runs at 0 read as 0, not as the axis's middle
         ax.set_title(f"{args.row}{' with Noisy-TV' if noisy else ''}: one line per seed")
         ax.legend(fontsize=7)
     fig.tight_layout()
