@@ -133,8 +133,9 @@ def runs_table(args) -> None:
             trees = ", ".join(str(int(v)) for v in _column(d / "rounds.csv", "tree_nodes"))
             if not any(_column(d / "rounds.csv", "nodes")):  # a method whose rounds build no graph (CAI)
                 trees = "–"
-            wall = f"{summary['wall_s']:.0f}" if summary else "–"
-            lines.append(f"| {method_label(cfg)} | {cfg.seed} | {'yes' if summary else 'no'} | {evals} | "
+            finished = bool(summary) and not summary.get("interrupted")  # an interrupted run also writes one
+            wall = f"{summary['wall_s']:.0f}" if finished else "–"
+            lines.append(f"| {method_label(cfg)} | {cfg.seed} | {'yes' if finished else 'no'} | {evals} | "
                          f"{int(successes[-1]) if successes else 0} | {f'{max(bonus):.2g}' if bonus else '–'} | "
                          f"{trees} | {wall} |")
     print("\n".join(lines))
