@@ -27,7 +27,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from vacerl_rl.aggregate import method_label
+from vacerl_rl.aggregate import collect, method_label
 
 log = logging.getLogger("table1")
 
@@ -107,8 +107,9 @@ def table(args) -> None:
 
 
 def _column(path: Path, name: str | None = None) -> list[float]:
-    """A column of a run's CSV file: ``name`` of ``metrics.csv``, or the value of a logger scalar file
-    (``logs/scalars/<key>.csv``: ``step,value`` lines, no header); empty when the file is missing."""
+    """A column of a run's CSV file: ``name`` of ``metrics.csv`` or ``rounds.csv``, or the value of a
+    logger scalar file (``logs/scalars/<key>.csv``: ``step,value`` lines, no header); empty when the
+    file is missing."""
     if not path.exists():
         return []
     with path.open() as f:
@@ -120,24 +121,21 @@ def _column(path: Path, name: str | None = None) -> list[float]:
 def runs_table(args) -> None:
     lines = ["| method | seed | finished | evaluations | training successes | max intrinsic reward per step "
              "| tree nodes per round | wall s |", "|---|---|---|---|---|---|---|---|"]
-    for tag in args.tags:
-        sweep = REPO / "multirun" / f"table1_{args.row}_{tag}"
+    sweeps = [REPO / "multirun" / f"table1_{args.row}_{tag}" for tag in args.tags]
+    for tag, sweep in zip(args.tags, sweeps):
         if not sweep.is_dir():
             raise SystemExit(f"no sweep directory {sweep}; run `table1.py run --row {args.row} --tag {tag}` first")
-        for d in sorted(p for p in sweep.iterdir() if (p / "metrics.csv").exists()):
-            cfg = OmegaConf.load(d / ".hydra" / "config.yaml")
-            summary = json.loads((d / "summary.json").read_text()) if (d / "summary.json").exists() else {}
-            evals = ", ".join(f"{v:.2f}" for v in _column(d / "metrics.csv", "eval_return"))
-            successes = _column(d / "metrics.csv", "train_success_episodes")
-            bonus = _column(d / "logs" / "scalars" / "intrinsic_reward.csv")
-            trees = ", ".join(str(int(v)) for v in _column(d / "rounds.csv", "tree_nodes"))
-            if not any(_column(d / "rounds.csv", "nodes")):  # a method whose rounds build no graph (CAI)
-                trees = "–"
-            finished = bool(summary) and not summary.get("interrupted")  # an interrupted run also writes one
-            wall = f"{summary['wall_s']:.0f}" if finished else "–"
-            lines.append(f"| {method_label(cfg)} | {cfg.seed} | {'yes' if finished else 'no'} | {evals} | "
-                         f"{int(successes[-1]) if successes else 0} | {f'{max(bonus):.2g}' if bonus else '–'} | "
-                         f"{trees} | {wall} |")
+    for r in collect(sweeps):  # label, seed, status and evaluations, as vacerl-aggregate reads them
+        finished = r.status == "finished"
+        successes = _column(r.path / "metrics.csv", "train_success_episodes")
+        bonus = _column(r.path / "logs" / "scalars" / "intrinsic_reward.csv")
+        trees = ", ".join(str(int(v)) for v in _column(r.path / "rounds.csv", "tree_nodes"))
+        if not any(_column(r.path / "rounds.csv", "nodes")):  # a method whose rounds build no graph (CAI)
+            trees = "–"
+        wall = f"{json.loads((r.path / 'summary.json').read_text())['wall_s']:.0f}" if finished else "–"
+        lines.append(f"| {r.method} | {r.seed} | {'yes' if finished else 'no'} | "
+                     f"{', '.join(f'{v:.2f}' for _, v in r.curve)} | {int(successes[-1]) if successes else 0} | "
+                     f"{f'{max(bonus):.2g}' if bonus else '–'} | {trees} | {wall} |")
     print("\n".join(lines))
 
 
