@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import csv
 import sys
+from datetime import timedelta
 
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
+from vacerl_rl._torchrl_private import ray_weight_sync_timeout
 from vacerl_rl.collectors import CollectorConfig, WorkerEnvFactory, make_collector
 from vacerl_rl.envs import make_env
 from vacerl_rl.runner import Runner
@@ -37,7 +39,7 @@ def _metrics(run_dir):
         return [{k: v for k, v in r.items() if k != "fps"} for r in csv.DictReader(f)]
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(900)  # Ray workers start slowly on a loaded machine
 def test_ray_workers_give_the_numbers_of_local_worker_processes(tmp_path):
     """The same seed, config and batch layout ([2 envs, 128 steps]): two remote Ray collectors and a
     MultiSyncCollector of two processes collect the same steps, so PPO's losses, the bonus, the
@@ -48,6 +50,7 @@ def test_ray_workers_give_the_numbers_of_local_worker_processes(tmp_path):
         runners[backend] = Runner(_cfg([*BASE, f"collector.backend={backend}"]), tmp_path / backend)
         summary = runners[backend].train()
         assert summary["frames"] == 1280 and summary["rounds"] == 1
+    assert ray_weight_sync_timeout() == timedelta(seconds=600)  # the driver waits as configured, not 60 s
     multi, ray_dir = tmp_path / "multi", tmp_path / "ray"
     for name in ("loss_objective", "loss_critic", "intrinsic_reward"):
         assert _scalars(multi, name) == _scalars(ray_dir, name), name
@@ -93,6 +96,8 @@ def test_bad_backend_and_combinations_are_refused(tmp_path, monkeypatch):
         Runner(_cfg(["collector.backend=spark"]), tmp_path / "a")
     with pytest.raises(ValueError, match="collector.cpus_per_worker"):
         CollectorConfig(backend="ray", cpus_per_worker=0)
+    with pytest.raises(ValueError, match=r"collector.ray_connect_timeout_s=0 .*a number of seconds > 0"):
+        CollectorConfig(backend="ray", ray_connect_timeout_s=0)
     with pytest.raises(ValueError, match="collector.backend=local, not 'multi'"):
         run(_cfg(["task=FetchReach", "algo=hac", "exploration=none", "collector.backend=multi"]), tmp_path / "b")
     with pytest.raises(ValueError, match="does not divide among 3 workers"):

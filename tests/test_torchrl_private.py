@@ -29,3 +29,17 @@ def test_gym_env_behind_the_wrapper():
     assert gym_env(env) is inner
     vec = make_env("FL-4x4", seed=0, num_envs=2)
     assert isinstance(gym_env(vec), gym.vector.VectorEnv)
+
+
+def test_ray_weight_sync_wait_is_settable():
+    from datetime import timedelta
+
+    from vacerl_rl._torchrl_private import ray_weight_sync_timeout, set_ray_weight_sync_timeout
+
+    before = ray_weight_sync_timeout()
+    assert isinstance(before, timedelta)
+    try:
+        set_ray_weight_sync_timeout(123.0)
+        assert ray_weight_sync_timeout() == timedelta(seconds=123)
+    finally:
+        set_ray_weight_sync_timeout(before.total_seconds())

@@ -30,6 +30,7 @@ from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import EnvBase, Transform
 
 from vacerl_rl._checks import check, check_choice
+from vacerl_rl._torchrl_private import set_ray_weight_sync_timeout
 
 __all__ = ["BACKENDS", "CollectorConfig", "EpisodeIds", "WorkerEnvFactory", "make_collector", "sync_policy_weights"]
 
@@ -50,6 +51,8 @@ class CollectorConfig:
             local Ray instance.
         ray_num_cpus: CPUs of the local Ray instance (``None``: Ray's default, every core).
         cpus_per_worker: CPUs Ray reserves for each remote collector.
+        ray_connect_timeout_s: how long the driver waits for the remote collectors to join the weight
+            sync (torchrl's own wait is 60 s, which a loaded machine can exceed).
 
     Examples:
         >>> CollectorConfig(backend="ray", ray_num_cpus=4).backend
@@ -64,10 +67,13 @@ class CollectorConfig:
     ray_address: Optional[str] = None
     ray_num_cpus: Optional[int] = None
     cpus_per_worker: float = 1.0
+    ray_connect_timeout_s: float = 600.0
 
     def __post_init__(self) -> None:
         check_choice("collector.backend", self.backend, BACKENDS)
         check("collector.cpus_per_worker", self.cpus_per_worker, self.cpus_per_worker > 0, "a number > 0")
+        check("collector.ray_connect_timeout_s", self.ray_connect_timeout_s, self.ray_connect_timeout_s > 0,
+              "a number of seconds > 0")
         if self.ray_num_cpus is not None:
             check("collector.ray_num_cpus", self.ray_num_cpus, int(self.ray_num_cpus) >= 1, "an integer >= 1, or null")
 
@@ -207,6 +213,8 @@ def make_collector(
                                   weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)})
     init = _ray_init_config(cfg)
     from torchrl.collectors.distributed import RayCollector
+
+    set_ray_weight_sync_timeout(cfg.ray_connect_timeout_s)
 
     collector = RayCollector(
         worker_envs, policy, frames_per_batch=frames_per_batch, total_frames=total_frames,
