@@ -38,7 +38,9 @@ def describe(graph, i: int) -> tuple[str, str]:
     """(action name, object in the cell in front of the agent) of node ``i`` (from the node's view
     ``graph.obs``, which a ``"delta"`` graph holds too)."""
     view = graph.obs[i].reshape([int(x) for x in graph.obs_shape])
-    return MINIGRID_ACTIONS[int(graph.actions[i])], OBJECTS.get(int(round(float(view[3, 5, 0]))), "other")
+    a = int(graph.actions[i])  # the Noisy-TV action is the one after MiniGrid's (NoisyTVWrapper)
+    name = MINIGRID_ACTIONS[a] if a < len(MINIGRID_ACTIONS) else "watch TV"
+    return name, OBJECTS.get(int(round(float(view[3, 5, 0]))), "other")
 
 
 def changed(graph, i: int) -> str:
