@@ -38,9 +38,8 @@ def describe(graph, i: int) -> tuple[str, str]:
     """(action name, object in the cell in front of the agent) of node ``i`` (from the node's view
     ``graph.obs``, which a ``"delta"`` graph holds too)."""
     view = graph.obs[i].reshape([int(x) for x in graph.obs_shape])
-    a = int(graph.actions[i])  # the Noisy-TV action is the one after MiniGrid's (NoisyTVWrapper)
-    name = MINIGRID_ACTIONS[a] if a < len(MINIGRID_ACTIONS) else "watch TV"
-    return name, OBJECTS.get(int(round(float(view[3, 5, 0]))), "other")
+    names = graph.action_names or MINIGRID_ACTIONS  # a training run's graph names its task's actions (Noisy-TV's too)
+    return names[int(graph.actions[i])], OBJECTS.get(int(round(float(view[3, 5, 0]))), "other")
 
 
 def changed(graph, i: int) -> str:
