@@ -118,6 +118,14 @@ def _column(path: Path, name: str | None = None) -> list[float]:
         return [float(r[name]) for r in csv.DictReader(f) if r.get(name) not in (None, "")]
 
 
+def _rows(path: Path) -> list[dict]:
+    """The rows of a CSV file with a header; empty when the file is missing."""
+    if not path.exists():
+        return []
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
 def runs_table(args) -> None:
     lines = ["| method | seed | finished | evaluations | training successes | max intrinsic reward per step "
              "| tree nodes per round | wall s |", "|---|---|---|---|---|---|---|---|"]
@@ -129,10 +137,11 @@ def runs_table(args) -> None:
         finished = r.status == "finished"
         successes = _column(r.path / "metrics.csv", "train_success_episodes")
         bonus = _column(r.path / "logs" / "scalars" / "intrinsic_reward.csv")
-        trees = ", ".join(str(int(v)) for v in _column(r.path / "rounds.csv", "tree_nodes"))
-        if not any(_column(r.path / "rounds.csv", "nodes")):  # a method whose rounds build no graph (CAI)
+        rounds = _rows(r.path / "rounds.csv")
+        trees = ", ".join(row["tree_nodes"] for row in rounds if row.get("tree_nodes"))
+        if not any(float(row["nodes"]) for row in rounds if row.get("nodes")):  # rounds build no graph (CAI)
             trees = "–"
-        wall = f"{json.loads((r.path / 'summary.json').read_text())['wall_s']:.0f}" if finished else "–"
+        wall = f"{r.summary['wall_s']:.0f}" if finished else "–"
         lines.append(f"| {r.method} | {r.seed} | {'yes' if finished else 'no'} | "
                      f"{', '.join(f'{v:.2f}' for _, v in r.curve)} | {int(successes[-1]) if successes else 0} | "
                      f"{f'{max(bonus):.2g}' if bonus else '–'} | {trees} | {wall} |")

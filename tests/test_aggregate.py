@@ -34,6 +34,7 @@ def test_table_means_finished_seeds_only_and_names_the_rest(tmp_path):
          extra={"scale": 0.1, "once_per_episode": True, "episode_cap": 0.9})
     runs = collect([mr])
     assert sorted(r.status for r in runs) == ["failed", "finished", "finished", "finished", "unfinished"]
+    assert {r.seed: r.summary.get("eval_return") for r in runs if r.method == "none"} == {0: 0.5, 1: 0.7}
     methods, rows = table(runs)
     assert methods == ["none", "count", "vacerl"]
     (row, cells), = rows

@@ -125,6 +125,19 @@ def test_frozenlake_hole_is_not_success():
     assert done[-1] and not any(succ)
 
 
+@pytest.mark.parametrize("noisy_tv", [False, True])
+@pytest.mark.parametrize("task", ["FL-4x4", "MG-2", "MH-1"])
+def test_task_action_names_label_every_action(task, noisy_tv):
+    from vacerl_rl.runner import task_action_names
+
+    n = make_env(task, seed=0, noisy_tv=noisy_tv).action_spec.space.n
+    names = task_action_names(TASKS[task].family, n, noisy_tv)
+    assert len(names) == n and len(set(names)) == n
+    assert (names[-1] == "watch TV") == noisy_tv
+    if task == "MG-2":
+        assert names[3] == "pickup"  # MiniGrid's own action order
+
+
 @pytest.mark.parametrize("task,tv", [("MG-2", 6), ("FL-4x4", 4)])
 def test_noisy_tv(task, tv):
     env = make_env(task, seed=0, noisy_tv=True)

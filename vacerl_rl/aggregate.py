@@ -74,6 +74,7 @@ class Run:
     status: str  # finished | unfinished | failed
     eval_return: float | None = None
     curve: list[tuple[int, float]] = field(default_factory=list)
+    summary: dict = field(default_factory=dict)  # summary.json as written (empty when there is none)
 
 
 def _read_run(path: Path) -> Run:
@@ -91,7 +92,7 @@ def _read_run(path: Path) -> Run:
         status, value = "unfinished", None
     else:
         status, value = "failed", None
-    return Run(path, row_label(cfg), method_label(cfg), int(cfg.seed), status, value, curve)
+    return Run(path, row_label(cfg), method_label(cfg), int(cfg.seed), status, value, curve, s)
 
 
 def collect(dirs: list[Path]) -> list[Run]:

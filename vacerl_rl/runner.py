@@ -36,19 +36,32 @@ from vacerl_rl._run_base import CHECKPOINT, CHECKPOINT_FORMAT, EVAL_SEED_OFFSET,
 from vacerl_rl._torchrl_private import collector_carrier, set_collector_carrier, set_gym_env
 from vacerl_rl.algos.ppo import PPOUpdater, evaluate_policy, make_ppo_models
 from vacerl_rl.collectors import EpisodeIds, WorkerEnvFactory, make_collector, sync_policy_weights
-from vacerl_rl.envs import TASKS, make_env
+from vacerl_rl.envs import MINIGRID_ACTIONS, TASKS, NoisyTVWrapper, make_env
 from vacerl_rl.exploration import RunContext, make_exploration
 
-__all__ = ["Runner", "CHECKPOINT", "CHECKPOINT_FORMAT", "EVAL_SEED_OFFSET", "ACTION_NAMES", "check_task"]
+__all__ = ["Runner", "CHECKPOINT", "CHECKPOINT_FORMAT", "EVAL_SEED_OFFSET", "ACTION_NAMES", "task_action_names", "check_task"]
 
 log = logging.getLogger(__name__)
 
-#: labels of the discrete actions, for the graph drawings
+#: labels of each task family's discrete actions, for the graph drawings (Noisy-TV's added by
+#: :func:`task_action_names`)
 ACTION_NAMES = {
-    "frozenlake": ["left", "down", "right", "up"],
-    "minigrid": ["left", "right", "forward", "pickup", "drop", "toggle", "watch TV"],
-    "minihack": [f"a{i}" for i in range(16)],
+    "frozenlake": ("left", "down", "right", "up"),
+    "minigrid": MINIGRID_ACTIONS,
+    "minihack": tuple(f"a{i}" for i in range(16)),
 }
+
+
+def task_action_names(family: str, n_actions: int, noisy_tv: bool) -> list[str]:
+    """The labels of a task's ``n_actions`` actions; with Noisy-TV the last one is "watch TV".
+
+    Examples:
+        >>> task_action_names("frozenlake", 5, noisy_tv=True)
+        ['left', 'down', 'right', 'up', 'watch TV']
+    """
+    if not noisy_tv:
+        return list(ACTION_NAMES.get(family, ()))[:n_actions]
+    return list(ACTION_NAMES.get(family, ()))[: n_actions - 1] + [NoisyTVWrapper.ACTION_NAME]
 
 _METRIC_FIELDS = ["frames", "eval_return", "eval_success", "fps", "train_success_episodes"]
 
@@ -146,7 +159,8 @@ class Runner(RunBase):
         (``exact`` for FrozenLake, ``obs_cos`` otherwise) and its ``action_names`` to the task's."""
         causal = self.conf.causal
         mode = causal.mode or ("exact" if self.spec.family == "frozenlake" else "obs_cos")
-        names = list(causal.action_names) or ACTION_NAMES.get(self.spec.family, [])[: self.n_actions]
+        names = list(causal.action_names) or task_action_names(self.spec.family, self.n_actions,
+                                                               self.conf.task.noisy_tv)
         return RunContext(obs_kind=self.spec.obs_kind, obs_shape=self.obs_shape, n_actions=self.n_actions,
                           max_steps=self.max_steps, seed=self.conf.seed, generator=self.generator,
                           causal=dataclasses.replace(causal, mode=mode, action_names=names),

@@ -93,6 +93,9 @@ class NoisyTVWrapper(gym.Wrapper):
         Discrete(5)
     """
 
+    #: the label of the added action, for the graph drawings
+    ACTION_NAME = "watch TV"
+
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
         if not isinstance(env.action_space, gym.spaces.Discrete):
