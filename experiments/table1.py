@@ -106,24 +106,24 @@ def table(args) -> None:
     log.info("\n%s\nwritten to %s", text, out)
 
 
-def _column(path: Path, name: str | None = None) -> list[float]:
-    """A column of a run's CSV file: ``name`` of ``metrics.csv`` or ``rounds.csv``, or the value of a
-    logger scalar file (``logs/scalars/<key>.csv``: ``step,value`` lines, no header); empty when the
-    file is missing."""
-    if not path.exists():
-        return []
-    with path.open() as f:
-        if name is None:
-            return [float(row[1]) for row in csv.reader(f) if len(row) == 2]
-        return [float(r[name]) for r in csv.DictReader(f) if r.get(name) not in (None, "")]
-
-
 def _rows(path: Path) -> list[dict]:
     """The rows of a CSV file with a header; empty when the file is missing."""
     if not path.exists():
         return []
     with path.open() as f:
         return list(csv.DictReader(f))
+
+
+def _column(path: Path, name: str | None = None) -> list[float]:
+    """A column of a run's CSV file: ``name`` of ``metrics.csv`` or ``rounds.csv``, or the value of a
+    logger scalar file (``logs/scalars/<key>.csv``: ``step,value`` lines, no header); empty when the
+    file is missing."""
+    if name is not None:
+        return [float(r[name]) for r in _rows(path) if r.get(name) not in (None, "")]
+    if not path.exists():
+        return []
+    with path.open() as f:
+        return [float(row[1]) for row in csv.reader(f) if len(row) == 2]
 
 
 def runs_table(args) -> None:
@@ -139,7 +139,7 @@ def runs_table(args) -> None:
         bonus = _column(r.path / "logs" / "scalars" / "intrinsic_reward.csv")
         rounds = _rows(r.path / "rounds.csv")
         trees = ", ".join(row["tree_nodes"] for row in rounds if row.get("tree_nodes"))
-        if not any(float(row["nodes"]) for row in rounds if row.get("nodes")):  # rounds build no graph (CAI)
+        if not any(float(row.get("nodes") or 0) for row in rounds):  # a method whose rounds build no graph (CAI)
             trees = "–"
         wall = f"{r.summary['wall_s']:.0f}" if finished else "–"
         lines.append(f"| {r.method} | {r.seed} | {'yes' if finished else 'no'} | "

@@ -63,6 +63,7 @@ def task_action_names(family: str, n_actions: int, noisy_tv: bool) -> list[str]:
         return list(ACTION_NAMES.get(family, ()))[:n_actions]
     return list(ACTION_NAMES.get(family, ()))[: n_actions - 1] + [NoisyTVWrapper.ACTION_NAME]
 
+
 _METRIC_FIELDS = ["frames", "eval_return", "eval_success", "fps", "train_success_episodes"]
 
 
