@@ -74,6 +74,8 @@ def main() -> None:
     p.add_argument("--Q_s", type=int, default=600)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--scm-hidden", type=int, default=None, help="causal.scm_hidden (default: the config's)")
+    p.add_argument("--empty-parents", default=None, choices=["marginal", "learned"],
+                   help="causal.empty_parents (default: the config's)")
     p.add_argument("--delta", action="store_true",
                    help="causal.step_input=delta: steps as what the action changed, the next view minus this one")
     p.add_argument("--mode", default="obs_cos", choices=["exact", "obs_cos", "step_cos"],
@@ -85,7 +87,8 @@ def main() -> None:
     eps = scripted_episodes("MG-2", list(range(args.episodes)))
     if args.failures:
         eps = with_failures(eps, random_episodes("MG-2", list(range(1000, 1000 + args.failures))))
-    options = {"scm_hidden": args.scm_hidden} if args.scm_hidden is not None else {}
+    options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("empty_parents", args.empty_parents))
+               if v is not None}
     cfg = CausalDiscoveryConfig(M=args.M, mode=args.mode, T=args.T, F_s=args.F_s, Q_s=args.Q_s,
                                 action_names=list(MINIGRID_ACTIONS),
                                 step_input="delta" if args.delta else "observation", **options)
@@ -108,6 +111,7 @@ def main() -> None:
     cmd = (f"python experiments/mg2_scripted_graph.py --episodes {args.episodes} --failures {args.failures} "
            f"--M {args.M} --T {args.T} --F_s {args.F_s} --Q_s {args.Q_s} --seed {args.seed}"
            + (f" --scm-hidden {args.scm_hidden}" if args.scm_hidden is not None else "")
+           + (f" --empty-parents {args.empty_parents}" if args.empty_parents is not None else "")
            + (" --delta" if args.delta else "") + (f" --mode {args.mode}" if args.mode != "obs_cos" else "") + (f" --out {args.out}" if args.out != "experiments/results" else ""))
     info = cd.last_info
     lines = ["# MG-2: the graph of scripted successes and random failures", "", f"Command: `{cmd}`",

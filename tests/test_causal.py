@@ -91,6 +91,29 @@ def test_scm_recovers_chain_on_clean_sequences():
     assert bool(e[0, 1]) and not bool(e[1, 0]) and not bool(e[0, 2])
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_scm_empty_parents_marginal_keeps_the_chains_first_edge(seed):
+    # A -> B -> goal: B's samples see A alone. With the learned prediction for an empty input,
+    # "no parent visible" comes to mean B (nothing else lacks parents), so A -> B earns nothing;
+    # predicting the marginal there makes A the evidence for B.
+    steps = torch.eye(3)[torch.tensor([[2, 1, 0]] * 10)]
+    node = torch.tensor([[2, 1, 0]] * 10)
+    sig = {}
+    for empty in ("marginal", "learned"):
+        torch.manual_seed(seed)
+        learner = SCMLearner(3, 3, H=20, generator=torch.Generator().manual_seed(seed), empty_parents=empty)
+        learner.fit(build_samples(steps, node, 3), T=10, F_s=200, Q_s=200)
+        sig[empty] = torch.sigmoid(learner.eta)
+    assert sig["marginal"][1, 2] > 0.8 and sig["learned"][1, 2] < 0.5  # A causes B
+    assert sig["marginal"][0, 1] > 0.8 and sig["marginal"][0, 1] > sig["marginal"][0, 2]  # B, not A, the goal's parent
+    e = edges_from_eta(torch.logit(sig["marginal"]), 0.7)
+    assert e.nonzero().tolist() == [[0, 1], [1, 2]]
+    with pytest.raises(ValueError, match="empty_parents 'zero'.*marginal, learned"):
+        SCMLearner(3, 3, empty_parents="zero")
+    with pytest.raises(ValueError, match="causal.empty_parents='zero' is not valid; valid: marginal, learned"):
+        CausalDiscoveryConfig(empty_parents="zero")
+
+
 def _chain(n=30, seed=0, **kw):
     return synthetic_episodes([[A], [B], [C]], G, n, seed=seed, **kw)
 

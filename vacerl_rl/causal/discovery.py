@@ -16,7 +16,7 @@ from tensordict.nn import TensorDictModuleBase
 from vacerl_rl._checks import check, check_choice
 from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer
 from vacerl_rl.causal.graph import CausalGraph
-from vacerl_rl.causal.scm import SCMLearner, build_samples, edges_from_eta
+from vacerl_rl.causal.scm import EMPTY_PARENTS, SCMLearner, build_samples, edges_from_eta
 from vacerl_rl.causal.steps import (
     SIM_MODES,
     STEP_INPUTS,
@@ -167,6 +167,11 @@ class CausalDiscoveryConfig:
             ``min_precedence`` allow, so the functional model never learns from a pair that Phase
             3 would reject (two siblings seen in either order) and must explain each node by the
             causes it may keep (docs/design.md, "Phase 2").
+        empty_parents: Phase 2's prediction for a sample none of whose sampled parents is
+            visible: ``"marginal"`` (the mean target vector of all samples) or ``"learned"``
+            (the functional model's output for an empty input, which then identifies the nodes
+            that most often have none and starves their true causes of likelihood; see
+            :class:`~vacerl_rl.causal.scm.SCMLearner` and docs/design.md, "Phase 2").
         step_input: the observation part of a step ``(o_t, a_t)``: ``"observation"`` (``o_t``, the
             paper's) or ``"delta"`` (``o_{t+1} - o_t``, what the action changed; the episodes then
             need ``("next", "observation")``). The same act seen from different places (a key
@@ -215,6 +220,7 @@ class CausalDiscoveryConfig:
     min_precedence: Optional[float] = 0.9
     explain_away: Optional[float] = 0.0
     rules_in_phase2: bool = False
+    empty_parents: str = "marginal"
     step_input: str = "observation"
 
     @property
@@ -227,6 +233,7 @@ class CausalDiscoveryConfig:
     def __post_init__(self) -> None:
         check_choice("causal.score", self.score, SCORES)
         check_choice("causal.step_input", self.step_input, STEP_INPUTS)
+        check_choice("causal.empty_parents", self.empty_parents, EMPTY_PARENTS)
         check("causal.M", self.M, self.M >= 2, "an integer >= 2 (the root and at least one crucial step)")
         check("causal.phi_sim", self.phi_sim, 0.0 < self.phi_sim < 1.0, "a number in (0, 1)")
         check("causal.phi_causal", self.phi_causal, 0.0 < self.phi_causal <= 1.0,
@@ -592,7 +599,8 @@ class CausalDiscovery(TensorDictModuleBase):
                 samples = build_samples(steps, node, K)
             allowed, p_s = self._order_rules(node_steps, steps, mask, node, K) if cfg.rules_in_phase2 else (None, None)
             learner = SCMLearner(K, Dm, cfg.lr_delta, cfg.lr_eta, cfg.H, cfg.sparsity, cfg.scm_hidden,
-                                 cfg.scm_batch, cfg.scm_struct_batch, generator=gen, allowed=allowed)
+                                 cfg.scm_batch, cfg.scm_struct_batch, generator=gen, allowed=allowed,
+                                 empty_parents=cfg.empty_parents)
             fit = learner.fit(samples, cfg.T, cfg.F_s, cfg.Q_s, cfg.early_stop_tol)
             adjacency = edges_from_eta(learner.eta, cfg.phi_causal)
             info["phase2_s"] = time.perf_counter() - t0

@@ -29,7 +29,10 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-__all__ = ["SCMSamples", "build_samples", "SlotMLP", "SCMLearner", "edges_from_eta"]
+__all__ = ["SCMSamples", "build_samples", "SlotMLP", "SCMLearner", "edges_from_eta", "EMPTY_PARENTS"]
+
+#: what f_δ predicts for a sample none of whose parents is visible (see :class:`SCMLearner`)
+EMPTY_PARENTS = ("marginal", "learned")
 
 log = logging.getLogger(__name__)
 
@@ -170,13 +173,30 @@ class SCMLearner:
         noise_var: variance of the Gaussian likelihood behind ``w^(h)``; smaller is sharper.
         allowed: ``[M, M]`` bool, the pairs ``[i, j]`` (j causes i) that may be edges; the others
             are never sampled, so the functional model never sees them (default: every pair).
+        empty_parents: the prediction for a sample none of whose sampled parents is visible.
+            ``"marginal"``: the mean target vector of all samples (weighted by their counts), what
+            is known of a step with no cause. ``"learned"``: f_δ's output for an empty input,
+            which the shared model, not told its target, fits to the targets that most often have
+            no visible parent; an empty parent set then identifies them, and their true causes
+            lose the likelihood that should keep them (a chain's first edge: docs/design.md,
+            "Phase 2").
+
+    Examples:
+        >>> steps = torch.eye(3)[torch.tensor([[2, 1, 0]] * 10)]  # A, B, then the goal
+        >>> node = torch.tensor([[2, 1, 0]] * 10)
+        >>> learner = SCMLearner(3, 3, generator=torch.Generator().manual_seed(0))
+        >>> _ = learner.fit(build_samples(steps, node, 3), T=2, F_s=50, Q_s=50)
+        >>> learner.eta.shape
+        torch.Size([3, 3])
     """
 
     def __init__(self, num_nodes: int, step_dim: int, lr_delta: float = 5e-3, lr_eta: float = 5e-3,
                  H: int = 20, sparsity: float = 0.05, hidden: int = 128, batch_size: int = 256,
                  struct_batch_size: int = 64,
                  generator: torch.Generator | None = None, noise_var: float = 0.05,
-                 allowed: torch.Tensor | None = None) -> None:
+                 allowed: torch.Tensor | None = None, empty_parents: str = "marginal") -> None:
+        if empty_parents not in EMPTY_PARENTS:
+            raise ValueError(f"Unknown empty_parents {empty_parents!r}; valid: {', '.join(EMPTY_PARENTS)}")
         self.M, self.D = num_nodes, step_dim
         self.g = generator or torch.Generator().manual_seed(0)
         self.f = SlotMLP(step_dim, num_nodes, hidden)
@@ -190,6 +210,21 @@ class SCMLearner:
             self.eta.masked_fill_(~self.offdiag, -10.0)
         self.noise_var = noise_var
         self.struct_batch_size = struct_batch_size
+        self.empty_parents = empty_parents
+        self._marginal: torch.Tensor | None = None
+
+    def _predict(self, s: SCMSamples, sid: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """f_δ on rows of slot ids and masks; with ``empty_parents="marginal"``, a row with no
+        visible parent gets the samples' count-weighted mean target vector instead (a constant:
+        no gradient flows through it)."""
+        pred = self.f.from_sum(self._slot_sum(s, sid, mask), mask)
+        if self.empty_parents == "learned":
+            return pred
+        if self._marginal is None:
+            w = s.count / s.count.sum()
+            self._marginal = w @ s.vectors[s.target_id]
+        empty = (mask.sum(-1) == 0)[:, None]
+        return torch.where(empty, self._marginal.expand_as(pred), pred)
 
     def _batch(self, s: SCMSamples, size: int) -> torch.Tensor:
         n = len(s)
@@ -215,7 +250,7 @@ class SCMLearner:
         target = s.vectors[s.target_id[idx]]
         G = self._sample_graphs(1)[0]
         mask = G[s.target_node[idx]] * (s.slot_id[idx] >= 0)
-        pred = self.f.from_sum(self._slot_sum(s, s.slot_id[idx], mask), mask)
+        pred = self._predict(s, s.slot_id[idx], mask)
         err = ((pred - target) ** 2).mean(-1)
         w = s.count[idx] if full else torch.ones_like(err)
         loss = (err * w).sum() / w.sum()
@@ -240,7 +275,7 @@ class SCMLearner:
         flat = mask.reshape(B * self.H, self.M)
         inv, first = _distinct_rows(torch.arange(B).repeat_interleave(self.H), flat)
         ub = first // self.H
-        pred = self.f.from_sum(self._slot_sum(s, s.slot_id[idx][ub], flat[first]), flat[first])
+        pred = self._predict(s, s.slot_id[idx][ub], flat[first])
         nll = (((pred - target[ub]) ** 2).sum(-1) / (2 * self.noise_var))[inv].reshape(B, self.H)
         w = torch.softmax(-nll, dim=1)
         sig_rows = torch.sigmoid(self.eta)[tn]  # [B, M]
@@ -262,6 +297,7 @@ class SCMLearner:
             ``{"alternations": ..., "functional_loss": ..., "stopped_early": ...}``.
         """
         info = {"alternations": 0, "functional_loss": float("nan"), "stopped_early": False}
+        self._marginal = None
         if len(s) == 0:
             log.warning("SCM: no samples (no episode has two crucial steps); the graph has no edges")
             return info
