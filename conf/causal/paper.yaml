@@ -1,6 +1,7 @@
 # Causal discovery as the paper writes it: crucial steps ranked by the attention score D, the tree's
 # edges in attention order only, no rule that reads failed episodes, depth by the shortest route to the goal,
-# the Transformer trained for every one of tf_epochs
+# the Transformer trained for every one of tf_epochs, and Phase 2's prediction for a step with no visible
+# parent learned like any other (empty_parents: learned)
 defaults:
   - default
   - _self_
@@ -12,3 +13,4 @@ support_order_tol: null
 min_precedence: null
 explain_away: null
 tf_stop_tol: null
+empty_parents: learned
