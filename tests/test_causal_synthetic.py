@@ -37,13 +37,12 @@ def test_noisy_tv_step_never_becomes_a_node(seed):
     assert 3 in cd0.graph.actions.tolist()[1:]
 
 
-@pytest.mark.parametrize("score,failures,bound", [("attention", 0, 0.4), ("support_contrast", 50, 0.6)])
-def test_frequent_distractor_enters_the_tree_at_a_bounded_rate(score, failures, bound):
+@pytest.mark.parametrize("score,failures", [("attention", 0), ("support_contrast", 50)])
+def test_frequent_distractor_enters_the_tree_in_at_most_3_of_10_seeds(score, failures):
     """A distractor in 90% of the episodes, failures included, at random positions (T 2, F_s = Q_s =
-    300, 50 successes, M 8, Phase 3's default rules), over 10 seeds: it entered the tree 4 times
-    ranked by attention, which misses causal steps instead, and 6 times ranked by support_contrast,
-    which makes every causal step a node and the distractor the next one (8 before Phase 3's
-    rules; docs/design.md, "Phase 3"). The bounds keep the rates from growing."""
+    300, 50 successes, M 8, Phase 3's default rules), over 10 seeds: it entered the tree once ranked
+    by attention and never ranked by support_contrast (before Phase 3's rules, 8 times of 10;
+    docs/design.md, "Phase 3"). The bound is the structure benchmark's target."""
     in_tree = 0
     for seed in range(10):
         eps = synthetic_episodes([[A], [B], [C]], G, 50, distractor=X, distractor_prob=0.9, seed=seed,
@@ -52,7 +51,7 @@ def test_frequent_distractor_enters_the_tree_at_a_bounded_rate(score, failures, 
         cd(eps)
         lab = _labels(cd.graph)
         in_tree += X in lab and int(cd.graph.depth[lab.index(X)]) >= 0
-    assert in_tree / 10 <= bound
+    assert in_tree <= 3
 
 
 @pytest.mark.slow
@@ -80,9 +79,8 @@ def test_paper_schedule_recovers_the_structure(structure):
 def test_default_stage_recovers_the_structure_at_its_true_depths(structure):
     """The default stage (support_contrast, Phase 3's precedence, support-order, contrast and explain-away rules,
     shortcuts reduced) at the paper's schedule, with failed episodes beside the successes, over 3
-    seeds: every causal step is a node, C causes the goal at depth 1, and at least 8 of the 9
-    causal steps sit at their true depth (chain A → B → C: 3, 2, 1; fork A, B → C: 2, 2, 1). On the
-    chain's seed 1, A is outside the tree."""
+    seeds: every causal step is a node, C causes the goal at depth 1, and every causal step sits at
+    its true depth (chain A → B → C: 3, 2, 1; fork A, B → C: 2, 2, 1)."""
     at_depth = 0
     for seed in range(3):
         eps = synthetic_episodes(structure, G, 50, seed=seed, n_failures=50)
@@ -95,7 +93,7 @@ def test_default_stage_recovers_the_structure_at_its_true_depths(structure):
         assert bool(g.adjacency[0, idx[C]]) and int(g.depth[idx[C]]) == 1, seed  # C -> goal
         want = {A: 3, B: 2, C: 1} if structure[0] == [A] else {A: 2, B: 2, C: 1}
         at_depth += sum(int(g.depth[idx[s]]) == d for s, d in want.items())
-    assert at_depth >= 8
+    assert at_depth == 9
 
 
 @pytest.mark.slow
