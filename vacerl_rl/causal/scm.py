@@ -15,7 +15,8 @@ built. Identical samples (same target, same slot contents: the rule for exact-ma
 merged with a count that weights them.
 
 The functional model is one MLP shared by all nodes (3 layers, hidden 128), not told the target's
-node index. The structural update is the paper's with a normalised likelihood:
+node index; a sample with no visible parent is predicted by the samples' mean target vector
+(``empty_parents="marginal"``), not by the model's output for an empty input. The structural update is the paper's with a normalised likelihood:
 ``η_ij ← η_ij − β Σ_h (σ(η_ij) − G^(h)_ij) w^(h)``, ``w^(h) = softmax_h(−L^(h))`` with ``L`` the
 Gaussian negative log-likelihood (summed squared error over ``2·noise_var``), averaged over the samples whose
 target is i and in which j occurs before the target, plus the gradient of ``λ Σ σ(η)``.
@@ -211,7 +212,7 @@ class SCMLearner:
         self.noise_var = noise_var
         self.struct_batch_size = struct_batch_size
         self.empty_parents = empty_parents
-        self._marginal: torch.Tensor | None = None
+        self._marginal: tuple[SCMSamples, torch.Tensor] | None = None  # (the samples, their mean target)
 
     def _predict(self, s: SCMSamples, sid: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """f_δ on rows of slot ids and masks; with ``empty_parents="marginal"``, a row with no
@@ -220,11 +221,11 @@ class SCMLearner:
         pred = self.f.from_sum(self._slot_sum(s, sid, mask), mask)
         if self.empty_parents == "learned":
             return pred
-        if self._marginal is None:
+        if self._marginal is None or self._marginal[0] is not s:
             w = s.count / s.count.sum()
-            self._marginal = w @ s.vectors[s.target_id]
+            self._marginal = (s, w @ s.vectors[s.target_id])
         empty = (mask.sum(-1) == 0)[:, None]
-        return torch.where(empty, self._marginal.expand_as(pred), pred)
+        return torch.where(empty, self._marginal[1].expand_as(pred), pred)
 
     def _batch(self, s: SCMSamples, size: int) -> torch.Tensor:
         n = len(s)
@@ -297,7 +298,6 @@ class SCMLearner:
             ``{"alternations": ..., "functional_loss": ..., "stopped_early": ...}``.
         """
         info = {"alternations": 0, "functional_loss": float("nan"), "stopped_early": False}
-        self._marginal = None
         if len(s) == 0:
             log.warning("SCM: no samples (no episode has two crucial steps); the graph has no edges")
             return info
