@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import cached_property
 
 import torch
 from torch import nn
@@ -58,6 +59,11 @@ class SCMSamples:
 
     def __len__(self) -> int:
         return int(self.target_node.shape[0])
+
+    @cached_property
+    def mean_target(self) -> torch.Tensor:
+        """``[D]``: the mean target vector, each merged sample weighted by its count."""
+        return (self.count / self.count.sum()) @ self.vectors[self.target_id]
 
 
 def build_samples(steps: torch.Tensor, node_idx: torch.Tensor, num_nodes: int,
@@ -212,20 +218,16 @@ class SCMLearner:
         self.noise_var = noise_var
         self.struct_batch_size = struct_batch_size
         self.empty_parents = empty_parents
-        self._marginal: tuple[SCMSamples, torch.Tensor] | None = None  # (the samples, their mean target)
 
     def _predict(self, s: SCMSamples, sid: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """f_δ on rows of slot ids and masks; with ``empty_parents="marginal"``, a row with no
-        visible parent gets the samples' count-weighted mean target vector instead (a constant:
-        no gradient flows through it)."""
+        visible parent gets :attr:`SCMSamples.mean_target` instead (a constant: no gradient
+        flows through it)."""
         pred = self.f.from_sum(self._slot_sum(s, sid, mask), mask)
         if self.empty_parents == "learned":
             return pred
-        if self._marginal is None or self._marginal[0] is not s:
-            w = s.count / s.count.sum()
-            self._marginal = (s, w @ s.vectors[s.target_id])
         empty = (mask.sum(-1) == 0)[:, None]
-        return torch.where(empty, self._marginal[1].expand_as(pred), pred)
+        return torch.where(empty, s.mean_target.expand_as(pred), pred)
 
     def _batch(self, s: SCMSamples, size: int) -> torch.Tensor:
         n = len(s)
