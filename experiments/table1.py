@@ -4,13 +4,15 @@
     python experiments/table1.py run --row fl4x4 --methods vacerl --tag ep exploration.once_per_episode=true
     python experiments/table1.py table            # writes experiments/results/table1.md
     python experiments/table1.py runs --row mg2 --tags baselines defaults   # one line per run
+    python experiments/table1.py cells --row mg2 --tags baselines defaults  # the table of those sweeps
 
 ``run`` is one Hydra multirun (joblib launcher) per row into ``multirun/table1_<row>/``; ``table``
 reads every ``summary.json`` there and prints mean ± std (×100) of the final evaluation return
 over seeds, beside the paper's numbers; ``runs`` prints a markdown line per run directory of the
 given sweeps (finished or not): its evaluations, training successes, largest batch-mean intrinsic
 reward per step, the tree's nodes at each discovery round (``rounds.csv``; "–" for a method whose rounds
-build no graph) and wall seconds.
+build no graph) and wall seconds; ``cells`` prints the table of the given sweeps' finished runs only
+(nothing written), then each cell's value per seed.
 """
 
 from __future__ import annotations
@@ -64,24 +66,28 @@ def run(args) -> None:
     subprocess.run(cmd, check=True, cwd=REPO)
 
 
-def table(args) -> None:
-    runs = defaultdict(list)
-    latest: dict[tuple, tuple[int, float]] = {}  # a cell's seed run twice (a rerun in the same sweep dir): the newer counts
-    for p in sorted((REPO / "multirun").glob("table1_*/*/summary.json"), key=lambda q: q.stat().st_mtime):
+def _cells(summaries: list[Path]) -> dict[tuple[str, str, str], list[tuple[int, float]]]:
+    """``(task, setting, method) -> [(seed, 100 × final eval return)]`` from runs' ``summary.json``;
+    a cell's seed run twice (a rerun in the same sweep dir): the newer counts."""
+    latest: dict[tuple, tuple[int, float]] = {}
+    for p in sorted(summaries, key=lambda q: q.stat().st_mtime):
         s = json.loads(p.read_text())
         cfg = OmegaConf.load(p.parent / ".hydra" / "config.yaml")
         method = method_label(cfg)
         setting = f"n_steps {s['n_steps']}" + (f" × {s['num_envs']} envs" if s.get("num_envs", 1) > 1 else "")
         task = s["task"] + (" Noisy-TV" if s.get("noisy_tv") else "")  # a row of its own (Fig. 2)
         latest[(task, setting, method, s["seed"])] = (s["seed"], 100 * s["eval_return"])
+    runs: dict[tuple[str, str, str], list[tuple[int, float]]] = defaultdict(list)
     for (task, setting, method, _), value in latest.items():
         runs[(task, setting, method)].append(value)
+    return runs
+
+
+def _table_lines(runs: dict[tuple[str, str, str], list[tuple[int, float]]]) -> list[str]:
+    """The markdown table of :func:`_cells`: one row per task and PPO setting, the paper's row above,
+    each cell mean ± std over seeds (the number of seeds in brackets), "–" for a cell with no run."""
     methods = METHODS + sorted({k[2] for k in runs if k[2] not in METHODS})
-    lines = ["# Table 1 rows: final evaluation return ×100 (50 episodes), mean ± std over seeds", "",
-             "Command: `python experiments/table1.py run --row <row> --seeds 0 1 2 3 4` then "
-             "`python experiments/table1.py table`.",
-             f"Commit: {head_commit()} (the code of each cell: findings.md).", "",
-             "| task | PPO setting | seeds | PPO | Count | RND | ATTENTION | CAI | VACERL |"
+    lines = ["| task | PPO setting | seeds | PPO | Count | RND | ATTENTION | CAI | VACERL |"
              + "".join(f" {m.upper()} |" for m in methods[len(METHODS):]),
              "|---|---|---|---|---|---|---|---|---|" + "---|" * (len(methods) - len(METHODS))]
     tasks = sorted({k[0] for k in runs}, key=lambda t: list(PAPER).index(t) if t in PAPER else 99)
@@ -100,10 +106,38 @@ def table(args) -> None:
                 sd = statistics.stdev(vals) if len(vals) > 1 else 0.0
                 cells.append(f"{statistics.mean(vals):.0f} ± {sd:.0f} ({len(vals)})")
             lines.append(f"| {task} | ours, {setting} | {len(seeds)} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def table(args) -> None:
+    lines = ["# Table 1 rows: final evaluation return ×100 (50 episodes), mean ± std over seeds", "",
+             "Command: `python experiments/table1.py run --row <row> --seeds 0 1 2 3 4` then "
+             "`python experiments/table1.py table`.",
+             f"Commit: {head_commit()} (the code of each cell: findings.md).", "",
+             *_table_lines(_cells(list((REPO / "multirun").glob("table1_*/*/summary.json"))))]
     text = "\n".join(lines) + "\n"
     out = REPO / "experiments" / "results" / "table1.md"
     out.write_text(text)
     log.info("\n%s\nwritten to %s", text, out)
+
+
+def cells_table(args) -> None:
+    """Prints the table of the given sweeps only (finished runs), each cell with its seeds' values."""
+    summaries = [p for sweep in _sweeps(args) for p in sweep.glob("*/summary.json")]
+    runs = _cells(summaries)
+    print("\n".join(_table_lines(runs)))
+    print()
+    for (task, setting, method), vals in sorted(runs.items()):
+        print(f"- {task}, {setting}, {method}: " + ", ".join(f"seed {s} {v:.0f}" for s, v in sorted(vals)))
+
+
+def _sweeps(args) -> list[Path]:
+    """The sweep directories ``multirun/table1_<row>_<tag>`` of ``--row`` and ``--tags``; each must exist."""
+    sweeps = [REPO / "multirun" / f"table1_{args.row}_{tag}" for tag in args.tags]
+    for tag, sweep in zip(args.tags, sweeps):
+        if not sweep.is_dir():
+            raise SystemExit(f"no sweep directory {sweep}; run `table1.py run --row {args.row} --tag {tag}` first")
+    return sweeps
 
 
 def _rows(path: Path) -> list[dict]:
@@ -129,11 +163,7 @@ def _column(path: Path, name: str | None = None) -> list[float]:
 def runs_table(args) -> None:
     lines = ["| method | seed | finished | evaluations | training successes | max intrinsic reward per step "
              "| tree nodes per round | wall s |", "|---|---|---|---|---|---|---|---|"]
-    sweeps = [REPO / "multirun" / f"table1_{args.row}_{tag}" for tag in args.tags]
-    for tag, sweep in zip(args.tags, sweeps):
-        if not sweep.is_dir():
-            raise SystemExit(f"no sweep directory {sweep}; run `table1.py run --row {args.row} --tag {tag}` first")
-    for r in collect(sweeps):  # label, seed, status and evaluations, as vacerl-aggregate reads them
+    for r in collect(_sweeps(args)):  # label, seed, status and evaluations, as vacerl-aggregate reads them
         finished = r.status == "finished"
         successes = _column(r.path / "metrics.csv", "train_success_episodes")
         bonus = _column(r.path / "logs" / "scalars" / "intrinsic_reward.csv")
@@ -167,8 +197,11 @@ def main() -> None:
     rs = sub.add_parser("runs")
     rs.add_argument("--row", choices=sorted(ROWS), required=True)
     rs.add_argument("--tags", nargs="+", required=True, help="the sweeps multirun/table1_<row>_<tag>")
+    cs = sub.add_parser("cells")
+    cs.add_argument("--row", choices=sorted(ROWS), required=True)
+    cs.add_argument("--tags", nargs="+", required=True, help="the sweeps multirun/table1_<row>_<tag>")
     args = p.parse_args()
-    {"run": run, "table": table, "runs": runs_table}[args.cmd](args)
+    {"run": run, "table": table, "runs": runs_table, "cells": cells_table}[args.cmd](args)
 
 
 if __name__ == "__main__":
