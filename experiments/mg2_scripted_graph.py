@@ -136,7 +136,7 @@ def main() -> None:
     held = [int((matched == i).any(-1).sum()) for i in range(g.num_nodes)]
     extra = " changed |" if args.delta else ""
     lines += ["", f"| node | action | in front |{extra} depth | score "
-              "| successes holding it | causes (learned edges into) |", "|---|---|---|" + "---|" * (4 + bool(extra))]
+              "| successes holding it | its effects (learned edges out of it) |", "|---|---|---|" + "---|" * (4 + bool(extra))]
     for i in range(1, g.num_nodes):
         a, o = desc[i]
         effects = ", ".join(f"#{j}" for j in g.adjacency[:, i].nonzero().flatten().tolist()) or "–"
