@@ -5,7 +5,8 @@
 Reads each run's ``rounds.csv``, ``metrics.csv`` and ``graphs/round_<k>.json`` (``vacerl-train
 task=MG-2 exploration=vacerl ...``). Per round it counts the nodes that pick up, drop or toggle
 (named by the object in front of the agent, or, for a ``causal.step_input=delta`` graph, by what
-the act changed: "nothing" is the act that moved nothing), lists the tree's nodes and the strongest
+the act changed: "nothing" is the act that moved nothing), lists the tree's nodes, whether a key
+pickup is an ancestor of a door toggle there (pick-up-key → open-door → goal) and the strongest
 ``sigma(eta)`` into the root. For the run's latest checkpoint it also gives, for each node of the
 last round's tree, the share of the buffer's successful and failed episodes that hold it.
 """
@@ -23,7 +24,7 @@ import torch
 from vacerl_rl.causal import CausalGraph
 from vacerl_rl.data import SuccessBuffer
 
-from mg2_scripted_graph import changed, describe  # experiments/ is on sys.path when this runs as a script  # isort: skip
+from mg2_scripted_graph import ancestors, changed, describe  # experiments/ is on sys.path when this runs as a script  # isort: skip
 
 log = logging.getLogger("mg2_round_graphs")
 
@@ -33,6 +34,16 @@ ACTS = ("pickup", "drop", "toggle")
 def act_of(graph: CausalGraph, i: int) -> tuple[str, str]:
     a, front = describe(graph, i)
     return a, changed(graph, i) if graph.step_input == "delta" else front
+
+
+def key_before_door(graph: CausalGraph) -> str:
+    """Whether a key pickup is an ancestor of a door toggle in the tree (so pick-up-key → open-door →
+    goal holds there): "yes", "no", or "–" when the tree holds no door toggle."""
+    doors = [i for i in range(1, graph.num_nodes) if int(graph.depth[i]) >= 0 and act_of(graph, i) == ("toggle", "door")]
+    if not doors:
+        return "–"
+    keys = {i for i in range(1, graph.num_nodes) if act_of(graph, i) == ("pickup", "key")}
+    return "yes" if any(keys & ancestors(graph, d) for d in doors) else "no"
 
 
 def holding(run: Path, graph: CausalGraph) -> tuple[dict, str]:
@@ -75,8 +86,9 @@ def main() -> None:
         lines += [f"## `{run.name}`", "",
                   "Evaluations (frames: success): " + ", ".join(
                       f"{int(r['frames']) // 1000}k: {float(r['eval_success']):.2f}" for r in metrics), "",
-                  "| round | frames | successes | step input | pickup/drop/toggle nodes | tree (depth: node) | max σ(η) into the root | s |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "| round | frames | successes | step input | pickup/drop/toggle nodes | tree (depth: node) "
+                  "| key pickup → door toggle in the tree | max σ(η) into the root | s |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         last = None
         for r in rounds:
             k = int(r["round"])
@@ -91,7 +103,7 @@ def main() -> None:
                              if int(g.depth[i]) >= 0) or "root alone"
             sigma = float(torch.sigmoid(g.eta[0, 1:]).max()) if g.num_nodes > 1 else float("nan")
             lines.append(f"| {k} | {int(r['frames']) // 1000}k | {r['episodes']} | {g.step_input} | {acts_s} | {tree} | "
-                         f"{sigma:.2f} | {float(r['discovery_s']):.0f} |")
+                         f"{key_before_door(g)} | {sigma:.2f} | {float(r['discovery_s']):.0f} |")
         if last is not None and (run / "checkpoint.pt").exists() and int((last.depth >= 1).sum()):
             held, where = holding(run, last)
             lines += ["", f"The last round's tree nodes in the latest checkpoint's buffer ({where}): "
