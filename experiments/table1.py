@@ -47,6 +47,8 @@ PAPER = {  # Table 1 of the paper, ×100, mean ± std over 3 runs: PPO, Count, R
     "MG-1": ["82 ± 2", "85 ± 12", "85 ± 12", "98 ± 2", "66 ± 57", "94 ± 1"],
     "MG-2": ["9 ± 13", "94 ± 4", "20 ± 16", "48 ± 43", "59 ± 51", "90 ± 14"],
 }
+#: header of a column beside the paper's (whose VACERL is Eq. 5-6 as written), where the label alone reads as it
+COLUMN = {"vacerl": "VACERL (defaults)"}
 ROWS = {"fl4x4": "FL-4x4", "fl8x8": "FL-8x8", "mh1": "MH-1", "mg1": "MG-1", "mg2": "MG-2"}
 
 
@@ -88,7 +90,7 @@ def _table_lines(runs: dict[tuple[str, str, str], list[tuple[int, float]]]) -> l
     each cell mean ± std over seeds (the number of seeds in brackets), "–" for a cell with no run."""
     methods = METHODS + sorted({k[2] for k in runs if k[2] not in METHODS})
     lines = ["| task | PPO setting | seeds | PPO | Count | RND | ATTENTION | CAI | VACERL |"
-             + "".join(f" {m.upper()} |" for m in methods[len(METHODS):]),
+             + "".join(f" {COLUMN.get(m, m.upper())} |" for m in methods[len(METHODS):]),
              "|---|---|---|---|---|---|---|---|---|" + "---|" * (len(methods) - len(METHODS))]
     tasks = sorted({k[0] for k in runs}, key=lambda t: list(PAPER).index(t) if t in PAPER else 99)
     for task in tasks:
