@@ -69,11 +69,13 @@ def run(args) -> None:
 
 
 def _cells(summaries: list[Path]) -> dict[tuple[str, str, str], list[tuple[int, float]]]:
-    """``(task, setting, method) -> [(seed, 100 × final eval return)]`` from runs' ``summary.json``;
-    a cell's seed run twice (a rerun in the same sweep dir): the newer counts."""
+    """``(task, setting, method) -> [(seed, 100 × final eval return)]`` from finished runs'
+    ``summary.json`` (an interrupted run's is skipped); a cell's seed run twice (a rerun in the same sweep dir): the newer counts."""
     latest: dict[tuple, tuple[int, float]] = {}
     for p in sorted(summaries, key=lambda q: q.stat().st_mtime):
         s = json.loads(p.read_text())
+        if s.get("interrupted"):  # a stopped run's summary, not a final value (vacerl_rl.aggregate: unfinished)
+            continue
         cfg = OmegaConf.load(p.parent / ".hydra" / "config.yaml")
         method = method_label(cfg)
         setting = f"n_steps {s['n_steps']}" + (f" × {s['num_envs']} envs" if s.get("num_envs", 1) > 1 else "")
