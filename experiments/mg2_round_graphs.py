@@ -83,7 +83,8 @@ def main() -> None:
     for run in args.runs:
         rounds = list(csv.DictReader(open(run / "rounds.csv")))
         metrics = list(csv.DictReader(open(run / "metrics.csv")))
-        lines += [f"## `{run.resolve().parent.name}/{run.resolve().name}`", "",
+        where = run.resolve()
+        lines += [f"## `{where.parent.name}/{where.name}`", "",
                   "Evaluations (frames: success): " + ", ".join(
                       f"{int(r['frames']) // 1000}k: {float(r['eval_success']):.2f}" for r in metrics), "",
                   "| round | frames | successes | step input | pickup/drop/toggle nodes | tree (depth: node) "
