@@ -276,6 +276,28 @@ def test_phase1_training_stops_after_the_first_epoch_on_a_plateau():
         CausalDiscoveryConfig(tf_stop_tol=1.5)
 
 
+def test_attention_dropout_zero_keeps_the_feed_forward_dropout_and_the_eval_output():
+    """``causal.tf_attn_dropout=0`` removes dropout from the attention weights only: the model's
+    other dropout stays, initial weights are the same, and in eval mode the outputs agree."""
+    from vacerl_rl.causal.attention import StepTransformer
+
+    torch.manual_seed(0)
+    plain = StepTransformer(6, max_len=10, d_model=16)
+    torch.manual_seed(0)
+    fused = StepTransformer(6, max_len=10, d_model=16, attn_dropout=0.0)
+    mha = [m for m in fused.modules() if isinstance(m, torch.nn.MultiheadAttention)]
+    assert len(mha) == 6  # 2 encoder self-attentions, 2 decoder self- and 2 cross-attentions
+    assert all(m.dropout == 0.0 for m in mha)
+    assert all(m.dropout == 0.1 for m in plain.modules() if isinstance(m, torch.nn.MultiheadAttention))
+    assert all(m.p == 0.1 for m in fused.modules() if isinstance(m, torch.nn.Dropout))
+    src, pad = torch.randn(3, 10, 6), torch.arange(10)[None].expand(3, 10) >= torch.tensor([[4], [7], [10]])
+    plain.eval(), fused.eval()
+    with torch.no_grad():
+        assert torch.allclose(plain(src, pad), fused(src, pad), atol=1e-5)
+    with pytest.raises(ValueError, match="causal.tf_attn_dropout=1.0"):
+        CausalDiscoveryConfig(tf_attn_dropout=1.0)
+
+
 def test_phase2_draws_the_same_numbers_however_long_phase1_trained():
     """Each phase seeds its own stream: two stages that differ only in Phase 1's epochs and pick
     the same nodes learn the same η."""

@@ -24,6 +24,9 @@ class StepTransformer(nn.Module):
         nhead: attention heads.
         layers: encoder and decoder layers each.
         dropout: dropout.
+        attn_dropout: dropout on the attention weights; ``None``: ``dropout``, as in
+            ``nn.Transformer``. ``0.0`` lets training use the fused attention kernel instead of
+            materialising the ``[B, heads, L, L]`` weights (docs/design.md, "Speed").
 
     Examples:
         >>> tf = StepTransformer(step_dim=20, max_len=16)
@@ -33,7 +36,7 @@ class StepTransformer(nn.Module):
     """
 
     def __init__(self, step_dim: int, max_len: int, d_model: int = 128, nhead: int = 4,
-                 layers: int = 2, dropout: float = 0.1) -> None:
+                 layers: int = 2, dropout: float = 0.1, attn_dropout: float | None = None) -> None:
         super().__init__()
         self.embed = nn.Linear(step_dim, d_model)
         self.pos = nn.Embedding(max_len, d_model)
@@ -44,6 +47,10 @@ class StepTransformer(nn.Module):
         )
         self.head = nn.Linear(d_model, step_dim)
         self.max_len = max_len
+        if attn_dropout is not None:
+            for m in self.modules():
+                if isinstance(m, nn.MultiheadAttention):
+                    m.dropout = float(attn_dropout)
 
     def _src(self, src: torch.Tensor) -> torch.Tensor:
         pos = torch.arange(src.shape[1], device=src.device)

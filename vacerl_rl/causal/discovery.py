@@ -84,6 +84,9 @@ class CausalDiscoveryConfig:
         tf_stop_tol: training stops after the first epoch whose mean loss is less than this
             fraction below the previous epoch's, at most ``tf_epochs`` (``None``: every one of
             ``tf_epochs``, the paper's; docs/design.md, "Speed").
+        tf_attn_dropout: dropout on the StepTransformer's attention weights (``None``: its
+            dropout, 0.1, the paper's ``nn.Transformer``; ``0.0``: the fused attention kernel,
+            docs/design.md, "Speed").
         attention_source: ``"decoder"`` (cross-attention from the query; the default, see
             docs/design.md) or
             ``"encoder"`` (last encoder layer, from the last real position).
@@ -190,6 +193,7 @@ class CausalDiscoveryConfig:
     tf_length_buckets: bool = True
     tf_max_episodes: Optional[int] = None
     tf_stop_tol: Optional[float] = 0.1
+    tf_attn_dropout: Optional[float] = None
     attention_source: str = "decoder"
     lr_delta: float = 5e-3
     lr_eta: float = 5e-3
@@ -248,6 +252,9 @@ class CausalDiscoveryConfig:
         if self.tf_stop_tol is not None:
             check("causal.tf_stop_tol", self.tf_stop_tol, 0.0 <= self.tf_stop_tol < 1.0,
                   "a number in [0, 1), or null (every one of tf_epochs)")
+        if self.tf_attn_dropout is not None:
+            check("causal.tf_attn_dropout", self.tf_attn_dropout, 0.0 <= self.tf_attn_dropout < 1.0,
+                  "a number in [0, 1), or null (the StepTransformer's dropout)")
         if self.tf_max_episodes is not None:
             check("causal.tf_max_episodes", self.tf_max_episodes, int(self.tf_max_episodes) >= 1,
                   "an integer >= 1, or null (every episode)")
@@ -574,7 +581,7 @@ class CausalDiscovery(TensorDictModuleBase):
             # Phase 1
             t0 = time.perf_counter()
             if self._tf is None or not cfg.warm_start or self._tf.embed.in_features != Dm or self._tf.max_len < L:
-                self._tf = StepTransformer(Dm, max_len=max(L, 1))
+                self._tf = StepTransformer(Dm, max_len=max(L, 1), attn_dropout=cfg.tf_attn_dropout)
             losses = train_step_transformer(self._tf, steps, lengths, cfg.tf_epochs, cfg.tf_batch, cfg.lr_tf, gen,
                                             cfg.tf_length_buckets, cfg.tf_max_episodes, cfg.tf_stop_tol)
             scores = attention_scores(self._tf, steps, lengths, source=cfg.attention_source,
