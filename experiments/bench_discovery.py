@@ -192,7 +192,7 @@ def main() -> None:
     else:
         eps, n_actions, mode, M = buffer(args.case)
     options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("tf_epochs", args.tf_epochs),
-                                         ("tf_attn_dropout", args.tf_attn_dropout)) if v is not None}
+                                 ("tf_attn_dropout", args.tf_attn_dropout)) if v is not None}
     if args.tf_stop_tol is not None:  # unset: the config's
         options["tf_stop_tol"] = None if args.tf_stop_tol.lower() == "none" else float(args.tf_stop_tol)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600,

@@ -278,7 +278,7 @@ def test_phase1_training_stops_after_the_first_epoch_on_a_plateau():
 
 def test_attention_dropout_zero_keeps_the_feed_forward_dropout_and_the_eval_output():
     """``causal.tf_attn_dropout=0`` removes dropout from the attention weights only: the model's
-    other dropout stays, initial weights are the same, and in eval mode the outputs agree."""
+    other dropout stays, and from the same seed the two models agree in eval mode."""
     from vacerl_rl.causal.attention import StepTransformer
 
     torch.manual_seed(0)

@@ -85,8 +85,8 @@ class CausalDiscoveryConfig:
             fraction below the previous epoch's, at most ``tf_epochs`` (``None``: every one of
             ``tf_epochs``, the paper's; docs/design.md, "Speed").
         tf_attn_dropout: dropout on the StepTransformer's attention weights (``None``: its
-            dropout, 0.1, the paper's ``nn.Transformer``; ``0.0``: the fused attention kernel,
-            docs/design.md, "Speed").
+            dropout, 0.1, as ``nn.Transformer`` applies it; ``0.0``: training runs the fused
+            attention kernel, docs/design.md, "Speed").
         attention_source: ``"decoder"`` (cross-attention from the query; the default, see
             docs/design.md) or
             ``"encoder"`` (last encoder layer, from the last real position).
