@@ -276,6 +276,30 @@ def test_phase1_training_stops_after_the_first_epoch_on_a_plateau():
         CausalDiscoveryConfig(tf_stop_tol=1.5)
 
 
+def test_bf16_training_runs_the_forward_in_bfloat16_and_keeps_float32_weights_and_scores():
+    """``causal.tf_bf16``: the training forward passes produce bfloat16 activations, the weights stay
+    float32, the losses follow the float32 run's closely, and the attention scores stay float32."""
+    from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer
+
+    g = torch.Generator().manual_seed(0)
+    steps, lengths = torch.randn(24, 12, 6, generator=g), torch.randint(3, 13, (24,), generator=g)
+    seen = []
+    runs = {}
+    for bf16 in (False, True):
+        torch.manual_seed(0)
+        tf = StepTransformer(6, max_len=12, d_model=16)
+        hook = tf.head.register_forward_hook(lambda m, i, o: seen.append(o.dtype) if m.training else None)
+        runs[bf16] = train_step_transformer(tf, steps, lengths, 6, 8, 1e-2, torch.Generator().manual_seed(0),
+                                            bf16=bf16)
+        hook.remove()
+        assert all(p.dtype == torch.float32 for p in tf.parameters())
+        assert attention_scores(tf, steps, lengths, source="decoder").dtype == torch.float32
+    assert seen[:18] == [torch.float32] * 18 and seen[18:] == [torch.bfloat16] * 18  # 3 batches x 6 epochs each
+    assert runs[True][-1] < runs[True][0]
+    assert all(abs(a - b) <= 0.05 * a for a, b in zip(runs[False], runs[True]))
+    assert CausalDiscoveryConfig().tf_bf16 is False
+
+
 def test_attention_dropout_zero_keeps_the_feed_forward_dropout_and_the_eval_output():
     """``causal.tf_attn_dropout=0`` removes dropout from the attention weights only: the model's
     other dropout stays, and from the same seed the two models agree in eval mode."""

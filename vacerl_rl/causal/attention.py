@@ -131,7 +131,8 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
                            epochs: int, batch_size: int, lr: float,
                            generator: torch.Generator | None = None, length_buckets: bool = True,
                            max_episodes: int | None = None, stop_tol: float | None = None,
-                           on_epoch: Callable[[int, float], None] | None = None) -> list[float]:
+                           on_epoch: Callable[[int, float], None] | None = None,
+                           bf16: bool = False) -> list[float]:
     """Trains on all episodes in shuffled padded mini-batches; returns the mean loss per epoch.
 
     ``length_buckets``: mini-batches of episodes of similar length (see :func:`_batches`; False
@@ -143,6 +144,9 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
     previous epoch's below it (a plateau); ``None``: every epoch.
     ``on_epoch(epoch, loss)``: called after each epoch (from 1), the model in eval mode; training
     goes on in train mode.
+    ``bf16``: the forward passes of training run under bfloat16 autocast (the weights, the
+    optimiser and the loss stay float32); on CPUs with bfloat16 matrix instructions this roughly
+    halves a training step (docs/design.md, "Speed").
     """
     src, pad, target = _sources(steps, lengths)
     src_len = (~pad).sum(-1)
@@ -159,8 +163,9 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
             chosen, batches = None, _batches(src_len, batch_size, length_buckets, generator)
         for idx in batches:
             width = int(src_len[idx].max())
-            pred = model(src[idx, :width], pad[idx, :width])
-            loss = nn.functional.mse_loss(pred, target[idx])
+            with torch.autocast(src.device.type, dtype=torch.bfloat16, enabled=bf16):
+                pred = model(src[idx, :width], pad[idx, :width])
+            loss = nn.functional.mse_loss(pred.float(), target[idx])
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()

@@ -87,6 +87,9 @@ class CausalDiscoveryConfig:
         tf_attn_dropout: dropout on the StepTransformer's attention weights (``None``: its
             dropout, 0.1, as ``nn.Transformer`` applies it; ``0.0``: training runs the fused
             attention kernel, docs/design.md, "Speed").
+        tf_bf16: the StepTransformer's training forward passes run under bfloat16 autocast
+            (weights, optimiser, loss and the attention scores stay float32; docs/design.md,
+            "Speed").
         attention_source: ``"decoder"`` (cross-attention from the query; the default, see
             docs/design.md) or
             ``"encoder"`` (last encoder layer, from the last real position).
@@ -194,6 +197,7 @@ class CausalDiscoveryConfig:
     tf_max_episodes: Optional[int] = None
     tf_stop_tol: Optional[float] = 0.1
     tf_attn_dropout: Optional[float] = None
+    tf_bf16: bool = False
     attention_source: str = "decoder"
     lr_delta: float = 5e-3
     lr_eta: float = 5e-3
@@ -583,7 +587,8 @@ class CausalDiscovery(TensorDictModuleBase):
             if self._tf is None or not cfg.warm_start or self._tf.embed.in_features != Dm or self._tf.max_len < L:
                 self._tf = StepTransformer(Dm, max_len=max(L, 1), attn_dropout=cfg.tf_attn_dropout)
             losses = train_step_transformer(self._tf, steps, lengths, cfg.tf_epochs, cfg.tf_batch, cfg.lr_tf, gen,
-                                            cfg.tf_length_buckets, cfg.tf_max_episodes, cfg.tf_stop_tol)
+                                            cfg.tf_length_buckets, cfg.tf_max_episodes, cfg.tf_stop_tol,
+                                            bf16=cfg.tf_bf16)
             scores = attention_scores(self._tf, steps, lengths, source=cfg.attention_source,
                                       length_buckets=cfg.tf_length_buckets)
             node_steps, node_scores, dictionary = self._nodes(steps, lengths, scores, *failures, info)
