@@ -145,8 +145,8 @@ def train_step_transformer(model: StepTransformer, steps: torch.Tensor, lengths:
     ``on_epoch(epoch, loss)``: called after each epoch (from 1), the model in eval mode; training
     goes on in train mode.
     ``bf16``: the forward passes of training run under bfloat16 autocast (the weights, the
-    optimiser and the loss stay float32); on CPUs with bfloat16 matrix instructions this roughly
-    halves a training step (docs/design.md, "Speed").
+    optimiser and the loss stay float32); it shortens training on CPUs with bfloat16 matrix
+    instructions (docs/design.md, "Speed").
     """
     src, pad, target = _sources(steps, lengths)
     src_len = (~pad).sum(-1)
