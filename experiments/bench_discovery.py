@@ -166,7 +166,8 @@ def main() -> None:
                    help="causal.tf_stop_tol, or none (every epoch); default: the config's")
     p.add_argument("--tf-attn-dropout", type=float, default=None,
                    help="causal.tf_attn_dropout (default: the config's)")
-    p.add_argument("--tf-bf16", action="store_true", help="causal.tf_bf16 (default: off)")
+    p.add_argument("--tf-bf16", action="store_const", const=True, default=None,
+                   help="causal.tf_bf16 (default: the config's, off)")
     p.add_argument("--buffer-cache", type=Path, default=None,
                    help="--case mg1 | mg2: load the late buffer from this file, or build it and save it there")
     p.add_argument("--scm-steps", type=int, nargs="+", default=None, metavar="HIDDEN",
@@ -193,9 +194,8 @@ def main() -> None:
     else:
         eps, n_actions, mode, M = buffer(args.case)
     options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("tf_epochs", args.tf_epochs),
-                                 ("tf_attn_dropout", args.tf_attn_dropout)) if v is not None}
-    if args.tf_bf16:
-        options["tf_bf16"] = True
+                                 ("tf_attn_dropout", args.tf_attn_dropout), ("tf_bf16", args.tf_bf16))
+               if v is not None}
     if args.tf_stop_tol is not None:  # unset: the config's
         options["tf_stop_tol"] = None if args.tf_stop_tol.lower() == "none" else float(args.tf_stop_tol)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600,
