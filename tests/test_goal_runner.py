@@ -113,6 +113,8 @@ def test_runs_with_the_same_seed_give_the_same_numbers(tmp_path):
     (["task=FetchReach", "algo=ddpg_her", "exploration=vacerl"], "algo=ddpg_her takes exploration=none, not 'vacerl'"),
     (["task=FetchReach", "algo=hac", "exploration=rnd"], "algo=hac takes exploration=none | vacerl, not 'rnd'"),
     (["task=FL-4x4", "schedule.unit=episodes"], "schedule.unit='episodes' counts HAC episodes"),
+    (["task=FetchReach", "algo=hac", "exploration=none", "schedule.random_head=true"],
+     "schedule.random_head=True is for algo=ppo; algo=hac collects its head phase with its own agent"),
 ])
 def test_wrong_combinations_are_refused_before_the_run_dir(tmp_path, overrides, match):
     with pytest.raises(ValueError, match=match.replace("|", r"\|")):

@@ -87,6 +87,21 @@ def test_vacerl_rounds_write_graphs_and_rewards(tmp_path):
     assert g["depth"][0] == 0 and g["mode"] == "exact"
 
 
+@pytest.mark.parametrize("method,random_head,first_update,round_frames", [
+    ("none", None, 256, []), ("none", "true", 768, []),
+    ("vacerl", None, 768, [512, 1024, 1536]), ("vacerl", "false", 256, [512, 1024, 1536])])
+def test_random_head_sets_the_frames_before_the_first_update(tmp_path, method, random_head, first_update, round_frames):
+    # ppo_small collects 256 frames a batch; the head phase is schedule.head_frames = 512
+    out = tmp_path / "run"
+    extra = [] if random_head is None else [f"schedule.random_head={random_head}"]
+    run(_cfg(_base(method) + extra), out)
+    updates = (out / "logs" / "scalars" / "loss_objective.csv").read_text().split()
+    assert int(float(updates[0].split(",")[0])) == first_update
+    assert len(updates) == (2048 - first_update) // 256 + 1
+    rounds = _rows(out / "rounds.csv") if round_frames else []
+    assert [int(r["frames"]) for r in rounds] == round_frames
+
+
 def test_an_empty_tree_is_reported_and_pays_nothing(tmp_path, caplog):
     # phi_causal 1: no sigma(eta) can pass it, so no node becomes a parent of the goal step
     out = tmp_path / "run"

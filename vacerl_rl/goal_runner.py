@@ -97,6 +97,9 @@ class GoalRunner(RunBase):
         if cfg.collector.backend != "local":
             raise ValueError(f"algo={algo} collects in the training process: collector.backend=local, "
                              f"not {cfg.collector.backend!r} (the multi and ray backends are for algo=ppo)")
+        if cfg.schedule.random_head is not None:
+            raise ValueError(f"schedule.random_head={cfg.schedule.random_head} is for algo=ppo; algo={algo} collects "
+                             "its head phase with its own agent: leave schedule.random_head null")
         super().__init__(cfg, run_dir)
         conf = self.conf
         t = conf.task

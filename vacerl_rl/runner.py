@@ -8,8 +8,8 @@ Top to bottom, for one run:
 3. the exploration method (:mod:`vacerl_rl.exploration`, chosen by ``exploration=<name>``);
 4. a torchrl collector (``collector.backend``: in this process, in worker processes or on Ray;
    :mod:`vacerl_rl.collectors`). A method with rounds first collects ``schedule.head_frames`` frames
-   with a random policy (counted in the budget, no update) and then runs a round every
-   ``schedule.rebuild_every`` frames;
+   with a random policy (counted in the budget, no update; ``schedule.random_head`` turns this head
+   phase on or off for any method) and then runs a round every ``schedule.rebuild_every`` frames;
 5. after every batch: the method observes it, PPO updates on ``r_env + r+``, the method's own update;
    evaluations and checkpoints on schedule;
 6. at the end: ``summary.json``.
@@ -123,6 +123,9 @@ class Runner(RunBase):
             self.env.append_transform(self.exploration.transform)
         self.frames = 0
         self.train_success_episodes = 0
+        random_head = self.exploration.uses_rounds if conf.schedule.random_head is None else conf.schedule.random_head
+        #: frames collected with a random policy and no update before PPO trains
+        self.head_frames = conf.schedule.head_frames if random_head else 0
         self.next_round = conf.schedule.head_frames if self.exploration.uses_rounds else None
         self.next_eval = conf.eval.every if conf.eval.every > 0 else None
         self.next_checkpoint = conf.checkpoint.every if conf.checkpoint.every > 0 else None
@@ -142,7 +145,7 @@ class Runner(RunBase):
         ``postproc``; ``local`` steps :attr:`env`, the transform appended."""
         conf = self.conf
         fpb = self.ppo_cfg.n_steps * self.ppo_cfg.num_envs
-        head = conf.schedule.head_frames if self.exploration.uses_rounds else 0
+        head = self.head_frames
         if self.local:
             collector = make_collector(conf.collector, policy=self.actor, frames_per_batch=fpb, total_frames=conf.frames,
                                        init_random_frames=head, env=self.env)
@@ -225,7 +228,7 @@ class Runner(RunBase):
     def train(self, resume: bool = False) -> dict:
         conf = self.conf
         total = conf.frames
-        head = conf.schedule.head_frames if self.exploration.uses_rounds else 0
+        head = self.head_frames
         self._t0 = time.perf_counter()
         collector = self.load_checkpoint() if resume else self._make_collector()
         bar = None

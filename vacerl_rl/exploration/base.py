@@ -53,6 +53,11 @@ class ScheduleConfig:
         unit: what ``head_frames`` and ``rebuild_every`` count: ``frames`` (PPO), or ``episodes``
             (HAC on the Fetch tasks, as the paper counts H_s and T_s there; the head phase is then
             collected by the HAC agent itself).
+        random_head: whether PPO collects the first ``head_frames`` with a random policy and no
+            update. ``None``: the methods with rounds do, the others train from the first frame.
+            ``true`` gives a method without rounds the same head phase (e.g. ``exploration=none``
+            as the control of a method with rounds); ``false`` trains a method with rounds from the
+            first frame, its first round still at ``head_frames``. ``algo=ppo`` only.
     """
 
     head_frames: int = 2000
@@ -61,6 +66,7 @@ class ScheduleConfig:
     failure_capacity: int = 100
     failures_per_success: Optional[int] = None
     unit: str = "frames"
+    random_head: Optional[bool] = None
 
     def __post_init__(self) -> None:
         check("schedule.head_frames", self.head_frames, int(self.head_frames) >= 0, "an integer >= 0")
