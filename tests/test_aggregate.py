@@ -58,6 +58,9 @@ def test_vacerl_variants_get_columns_of_their_own():
     assert label(count_term=False) == "vacerl×0.1 1/ep cap0.9 no count"
     old = OmegaConf.create({"exploration": {"name": "vacerl"}, "causal": {"bonus_scale": 0.1, "once_per_episode": True}})
     assert method_label(old) == "vacerl×0.1 1/ep"  # a run made before the reward keys moved
+    head = lambda name, value: method_label(OmegaConf.create(  # noqa: E731
+        {"exploration": {"name": name}, "schedule": {"random_head": value}}))
+    assert (head("none", True), head("none", None), head("attention", False)) == ("none +head", "none", "attention -head")
 
 
 def test_no_runs_is_an_error(tmp_path):
