@@ -18,8 +18,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 #: the order of the sections; any other text result follows, in name order
-ORDER = ["table1_current.md", "findings.md", "table1.md", "mg1_curves.md", "mg2_curves.md", "figures.md", "bench_throughput.txt",
-         "bench_discovery.txt", "sb3_parity_fl8x8.txt", "ppo_seed_sensitivity_fl8x8.txt"]
+ORDER = ["table1_current.md", "findings.md", "table1.md", "mg1_curves.md", "mg2_curves.md", "figures.md",
+         "bench_throughput.txt", "bench_discovery.txt", "sb3_parity_fl8x8.txt", "ppo_seed_sensitivity_fl8x8.txt"]
 TEXT = (".md", ".txt")
 FIGURES = (".png",)
 _COMMAND = re.compile(r"python experiments/|vacerl-train")
