@@ -43,7 +43,7 @@ from hydra import compose, initialize_config_dir
 from vacerl_rl.algos.ppo import ObsEncoder
 from vacerl_rl.causal import CausalGraph, step_vectors
 from vacerl_rl.envs import TASKS, make_env, make_gym_env
-from vacerl_rl.runner import Runner
+from vacerl_rl.loop import TrainLoop
 from vacerl_rl.train import CONF_DIR, run
 from vacerl_rl.transforms import CausalRewardTransform, SimHashCountTransform
 
@@ -105,13 +105,13 @@ def transform_ratio(task: str, frames: int, M: int, once_per_episode: bool = Fal
     out, weights = [], []
     for with_transform in (False, True) * reps:  # interleaved, to even out machine noise
         with tempfile.TemporaryDirectory() as d:
-            runner = Runner(cfg, d)
+            runner = TrainLoop(cfg, d)
             if with_transform:
                 # the bonus is computed and written but not mixed into the reward: both runs then take
                 # the same steps (same resets, same updates), so the ratio is the transform's cost alone
-                runner.env.append_transform(CausalRewardTransform(graph, once_per_episode=once_per_episode))
+                runner.agent.env.append_transform(CausalRewardTransform(graph, once_per_episode=once_per_episode))
             out.append(runner.train()["fps"])
-            weights.append(torch.cat([q.detach().reshape(-1) for q in runner.actor.parameters()]))
+            weights.append(torch.cat([q.detach().reshape(-1) for q in runner.agent.actor.parameters()]))
     if not all(torch.equal(w, weights[0]) for w in weights):
         raise RuntimeError("the runs with and without the transform diverged (their final policies differ)")
     return float(np.median(out[0::2])), float(np.median(out[1::2])), int((graph.depth >= 1).sum())

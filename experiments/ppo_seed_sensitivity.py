@@ -1,6 +1,6 @@
 """How much of a plain-PPO FL-8x8 outcome is the seed's random stream (the follow-up to sb3_parity.py).
 
-Runs ``vacerl-train exploration=none`` (the :class:`~vacerl_rl.runner.Runner` itself) seed by seed,
+Runs ``vacerl-train exploration=none`` (the :class:`~vacerl_rl.loop.TrainLoop` itself) seed by seed,
 with one change to where its random numbers come from, and prints the training episodes that reached
 the goal and the evaluation success per seed, then how many seeds reached the goal in training:
 
@@ -32,7 +32,7 @@ from pathlib import Path
 import torch
 from hydra import compose, initialize_config_dir
 
-from vacerl_rl.runner import Runner
+from vacerl_rl.loop import TrainLoop
 from vacerl_rl.train import CONF_DIR
 
 log = logging.getLogger("ppo_seed_sensitivity")
@@ -44,14 +44,14 @@ def _linears(seq) -> list[torch.nn.Linear]:
     return [m for m in seq if isinstance(m, torch.nn.Linear)]
 
 
-def _copy_sb3_init(runner: Runner, task: str, seed: int) -> None:
+def _copy_sb3_init(runner: TrainLoop, task: str, seed: int) -> None:
     from stable_baselines3 import PPO
 
     from vacerl_rl.envs import make_gym_env
 
     p = PPO("MlpPolicy", make_gym_env(task), seed=seed, device="cpu").policy
     theirs = _linears(p.mlp_extractor.policy_net) + [p.action_net] + _linears(p.mlp_extractor.value_net) + [p.value_net]
-    ours = _linears(runner.actor.module[0].module[1]) + _linears(runner.critic.module[1])
+    ours = _linears(runner.agent.actor.module[0].module[1]) + _linears(runner.agent.critic.module[1])
     with torch.no_grad():
         for a, b in zip(ours, theirs, strict=True):
             a.weight.copy_(b.weight)
@@ -67,7 +67,7 @@ def run_one(variant: str, task: str, frames: int, n_steps: int, seed: int, episo
             f"task={task}", f"frames={frames}", f"algo.n_steps={n_steps}", "exploration=none", f"seed={seed}",
             f"eval.episodes={episodes}", "logger.progress=false"])
     with tempfile.TemporaryDirectory() as d:
-        runner = Runner(cfg, Path(d))
+        runner = TrainLoop(cfg, Path(d))
         if variant == "burn":
             torch.rand(1)
         elif variant == "reseed":

@@ -23,8 +23,8 @@ from pathlib import Path
 import torch
 from hydra import compose, initialize_config_dir
 
+from vacerl_rl.agents import EVAL_SEED_OFFSET
 from vacerl_rl.envs import make_gym_env
-from vacerl_rl.runner import EVAL_SEED_OFFSET
 from vacerl_rl.train import CONF_DIR, run
 
 log = logging.getLogger("sb3_parity")

@@ -31,7 +31,7 @@ def test_cli_smoke(tmp_path, task, extra):
     assert {"eval_return", "eval_success", "frames", "wall_s", "fps", "seed", "exploration"} <= set(s)
     assert (out / ".hydra" / "config.yaml").exists()
     header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
-    assert header[:4] == ["frames", "eval_return", "eval_success", "fps"]
+    assert header[:5] == ["frames", "episodes", "eval_return", "eval_success", "fps"]
 
 
 def test_cli_smoke_of_the_mg4_preset(tmp_path):

@@ -13,7 +13,7 @@ from hydra import compose, initialize_config_dir
 from vacerl_rl._torchrl_private import ray_weight_sync_timeout
 from vacerl_rl.collectors import CollectorConfig, WorkerEnvFactory, make_collector
 from vacerl_rl.envs import make_env
-from vacerl_rl.runner import Runner
+from vacerl_rl.loop import TrainLoop
 from vacerl_rl.train import CONF_DIR, run
 
 # 2 envs, 2 x 128 frames a batch; one VACERL round at 768 frames (seed 0 has successes by then and
@@ -47,7 +47,7 @@ def test_ray_workers_give_the_numbers_of_local_worker_processes(tmp_path):
     pytest.importorskip("ray")
     runners = {}
     for backend in ("multi", "ray"):
-        runners[backend] = Runner(_cfg([*BASE, f"collector.backend={backend}"]), tmp_path / backend)
+        runners[backend] = TrainLoop(_cfg([*BASE, f"collector.backend={backend}"]), tmp_path / backend)
         summary = runners[backend].train()
         assert summary["frames"] == 1280 and summary["rounds"] == 1
     assert ray_weight_sync_timeout() == timedelta(seconds=600)  # the driver waits as configured, not 60 s
@@ -58,8 +58,8 @@ def test_ray_workers_give_the_numbers_of_local_worker_processes(tmp_path):
     assert _metrics(multi) == _metrics(ray_dir)
     assert (multi / "rounds.csv").read_text().split("\n")[1].split(",")[:7] == \
         (ray_dir / "rounds.csv").read_text().split("\n")[1].split(",")[:7]
-    for (name, a), (_, b) in zip(runners["multi"].actor.state_dict().items(),
-                                 runners["ray"].actor.state_dict().items()):
+    for (name, a), (_, b) in zip(runners["multi"].agent.actor.state_dict().items(),
+                                 runners["ray"].agent.actor.state_dict().items()):
         assert torch.equal(a, b), name
 
 
@@ -71,8 +71,8 @@ def test_worker_processes_resume_from_a_checkpoint(tmp_path):
     part = run(_cfg([*cfg, "stop_after_frames=512"]), tmp_path / "part")
     assert part["interrupted"] and part["frames"] == 512
     with pytest.raises(ValueError, match="another collector.backend than 'local'"):
-        Runner(_cfg([*BASE, "exploration=count", f"resume={tmp_path / 'part'}"]), tmp_path / "part").train(resume=True)
-    resumed = Runner(_cfg([*cfg, f"resume={tmp_path / 'part'}"]), tmp_path / "part")
+        TrainLoop(_cfg([*BASE, "exploration=count", f"resume={tmp_path / 'part'}"]), tmp_path / "part").train(resume=True)
+    resumed = TrainLoop(_cfg([*cfg, f"resume={tmp_path / 'part'}"]), tmp_path / "part")
     summary = resumed.train(resume=True)
     assert summary["frames"] == 1280
     frames = [int(r["frames"]) for r in _metrics(tmp_path / "part")]
@@ -93,7 +93,7 @@ def test_worker_env_factory_seeds_the_env_and_the_worker_generator():
 
 def test_bad_backend_and_combinations_are_refused(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"collector.backend='spark' is not valid; valid: local, multi, ray"):
-        Runner(_cfg(["collector.backend=spark"]), tmp_path / "a")
+        TrainLoop(_cfg(["collector.backend=spark"]), tmp_path / "a")
     with pytest.raises(ValueError, match="collector.cpus_per_worker"):
         CollectorConfig(backend="ray", cpus_per_worker=0)
     with pytest.raises(ValueError, match=r"collector.ray_connect_timeout_s=0 .*a number of seconds > 0"):

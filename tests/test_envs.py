@@ -128,7 +128,7 @@ def test_frozenlake_hole_is_not_success():
 @pytest.mark.parametrize("noisy_tv", [False, True])
 @pytest.mark.parametrize("task", ["FL-4x4", "MG-2", "MH-1"])
 def test_task_action_names_label_every_action(task, noisy_tv):
-    from vacerl_rl.runner import task_action_names
+    from vacerl_rl.envs import task_action_names
 
     n = make_env(task, seed=0, noisy_tv=noisy_tv).action_spec.space.n
     names = task_action_names(TASKS[task].family, n, noisy_tv)

@@ -14,7 +14,7 @@ from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import step_mdp
 
 from vacerl_rl.config import to_objects
-from vacerl_rl.goal_runner import GoalRunner
+from vacerl_rl.loop import TrainLoop
 from vacerl_rl.train import CONF_DIR, run
 
 TINY_CAUSAL = ["causal.T=1", "causal.F_s=20", "causal.Q_s=20", "causal.tf_epochs=2", "causal.H=4", "causal.M=6"]
@@ -39,16 +39,16 @@ def _rows(path):
 @pytest.mark.parametrize("overrides", [HAC + ["exploration=none"], HAC + ROUNDS, DDPG],
                          ids=["hac", "vacerl-hac", "ddpg_her"])
 def test_interrupted_goal_run_resumes_to_the_same_numbers(tmp_path, overrides):
-    full = GoalRunner(_cfg(overrides), tmp_path / "full")
+    full = TrainLoop(_cfg(overrides), tmp_path / "full")
     full_summary = full.train()
     part = run(_cfg(overrides + ["stop_after_frames=250"]), tmp_path / "part")
     assert part["interrupted"] and (tmp_path / "part" / "checkpoint.pt").exists()
-    resumed = GoalRunner(_cfg(overrides + [f"resume={tmp_path / 'part'}"]), tmp_path / "part")
+    resumed = TrainLoop(_cfg(overrides + [f"resume={tmp_path / 'part'}"]), tmp_path / "part")
     summary = resumed.train(resume=True)
     for key in ("eval_return", "eval_success", "frames", "episodes", "rounds"):
         assert summary[key] == full_summary[key], key
     assert _rows(tmp_path / "part" / "metrics.csv") == _rows(tmp_path / "full" / "metrics.csv")
-    losses = [(lv.loss for lv in r.agent.levels) if hasattr(r.agent, "levels") else [r.agent.loss]
+    losses = [(lv.loss for lv in r.agent.learner.levels) if hasattr(r.agent.learner, "levels") else [r.agent.learner.loss]
               for r in (full, resumed)]
     for la, lb in zip(*losses):
         for (name, x), (_, y) in zip(la.state_dict().items(), lb.state_dict().items()):
@@ -78,16 +78,16 @@ def _reach_episode(env, scripted: bool, steps: int = 100):
 
 @pytest.mark.parametrize("step_input", ["observation", "delta"])
 def test_vacerl_hac_round_feeds_the_subgoal_sampler(tmp_path, step_input):
-    runner = GoalRunner(_cfg(HAC + ROUNDS + [f"causal.step_input={step_input}"]), tmp_path)
+    runner = TrainLoop(_cfg(HAC + ROUNDS + [f"causal.step_input={step_input}"]), tmp_path)
     for k in range(6):
-        runner.exploration.observe(_reach_episode(runner.env, scripted=True))
-        runner.exploration.observe(_reach_episode(runner.env, scripted=False, steps=20))
+        runner.exploration.observe(_reach_episode(runner.agent.env, scripted=True))
+        runner.exploration.observe(_reach_episode(runner.agent.env, scripted=False, steps=20))
     info = runner.run_round()
     graph = runner.exploration.graph
     assert info["episodes"] == 6 and info["failures"] == 6 and graph.num_nodes >= 2
     assert (tmp_path / "graphs" / "round_0.json").exists() and (tmp_path / "rounds.csv").exists()
     sampler = runner.exploration.subgoal_sampler
-    assert sampler is runner.agent.subgoal_sampler and sampler.graph is graph and sampler.fraction == 0.5
+    assert sampler is runner.agent.learner.subgoal_sampler and sampler.graph is graph and sampler.fraction == 0.5
     assert graph.step_input == step_input
     # a node's subgoal is its observation's gripper position (FetchReach's achieved goal: observation[:3]);
     # a "delta" graph's obs is the observation its step started from, a real position too
@@ -101,8 +101,8 @@ def test_vacerl_hac_round_feeds_the_subgoal_sampler(tmp_path, step_input):
 
 
 def test_runs_with_the_same_seed_give_the_same_numbers(tmp_path):
-    a = GoalRunner(_cfg(HAC + ["exploration=none", "frames=300"]), tmp_path / "a").train()
-    b = GoalRunner(_cfg(HAC + ["exploration=none", "frames=300"]), tmp_path / "b").train()
+    a = TrainLoop(_cfg(HAC + ["exploration=none", "frames=300"]), tmp_path / "a").train()
+    b = TrainLoop(_cfg(HAC + ["exploration=none", "frames=300"]), tmp_path / "b").train()
     assert {k: v for k, v in a.items() if k not in ("wall_s", "fps")} == \
         {k: v for k, v in b.items() if k not in ("wall_s", "fps")}
 

@@ -11,7 +11,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from vacerl_rl.runner import Runner
+from vacerl_rl.loop import TrainLoop
 from vacerl_rl.train import CONF_DIR, run
 
 TINY_CAUSAL = ["causal.T=1", "causal.F_s=20", "causal.Q_s=20", "causal.tf_epochs=2", "causal.H=4"]
@@ -40,19 +40,19 @@ VEC = ["algo.num_envs=4", "algo.n_steps=64"]  # 4 envs in one vectorised env, 25
                                           ("vacerl", ["causal=delta"])],
                          ids=["vacerl", "attention", "rnd", "count", "cai", "vacerl-1/ep-4envs", "vacerl-delta"])
 def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method, extra):
-    full = Runner(_cfg(_base(method) + extra), tmp_path / "full")
+    full = TrainLoop(_cfg(_base(method) + extra), tmp_path / "full")
     full_summary = full.train()
     part = run(_cfg(_base(method) + extra + ["stop_after_frames=1024"]), tmp_path / "part")
     assert part["interrupted"] and part["frames"] == 1024
     assert (tmp_path / "part" / "checkpoint.pt").exists()
-    resumed = Runner(_cfg(_base(method) + extra + [f"resume={tmp_path / 'part'}"]), tmp_path / "part")
+    resumed = TrainLoop(_cfg(_base(method) + extra + [f"resume={tmp_path / 'part'}"]), tmp_path / "part")
     summary = resumed.train(resume=True)
     for key in ("eval_return", "eval_success", "frames", "rounds"):
         assert summary[key] == full_summary[key], key
     strip = [{k: v for k, v in r.items() if k != "fps"} for r in _rows(tmp_path / "full" / "metrics.csv")]
     again = [{k: v for k, v in r.items() if k != "fps"} for r in _rows(tmp_path / "part" / "metrics.csv")]
     assert again == strip and len(strip) == 3  # evaluations at 768, 1536 and the end
-    for (name, a), (_, b) in zip(full.actor.state_dict().items(), resumed.actor.state_dict().items()):
+    for (name, a), (_, b) in zip(full.agent.actor.state_dict().items(), resumed.agent.actor.state_dict().items()):
         assert torch.equal(a, b), name  # the same policy, bit for bit
     if method != "rnd":
         assert str(full.exploration.transform.state_dict()) == str(resumed.exploration.transform.state_dict())
@@ -105,7 +105,7 @@ def test_random_head_sets_the_frames_before_the_first_update(tmp_path, method, r
 def test_an_empty_tree_is_reported_and_pays_nothing(tmp_path, caplog):
     # phi_causal 1: no sigma(eta) can pass it, so no node becomes a parent of the goal step
     out = tmp_path / "run"
-    with caplog.at_level("WARNING", logger="vacerl_rl.runner"):
+    with caplog.at_level("WARNING", logger="vacerl_rl"):
         run(_cfg(_base("vacerl") + ["causal.phi_causal=1.0"]), out)
     rounds = _rows(out / "rounds.csv")
     assert len(rounds) == 3 and all(int(r["nodes"]) >= 2 and int(r["height"]) == 0 for r in rounds)
@@ -128,7 +128,7 @@ def test_no_success_yet_keeps_collecting(tmp_path):
 
 def test_sigterm_saves_a_checkpoint(tmp_path):
     cfg = _cfg(_base("count") + ["frames=100000"])
-    runner = Runner(cfg, tmp_path / "run")
+    runner = TrainLoop(cfg, tmp_path / "run")
     timer = threading.Timer(3.0, lambda: signal.raise_signal(signal.SIGTERM))
     timer.start()
     try:
@@ -145,7 +145,7 @@ def test_unknown_exploration_names_the_options(tmp_path):
     cfg = _cfg(["exploration=none"])
     cfg.exploration.name = "curiosity"
     with pytest.raises(ValueError, match="curiosity.*none, count, rnd, attention, cai, vacerl"):
-        Runner(cfg, tmp_path)
+        TrainLoop(cfg, tmp_path)
 
 
 def test_resuming_a_finished_run_leaves_it_untouched(tmp_path, caplog):
@@ -179,7 +179,7 @@ def test_an_old_checkpoint_format_is_refused(tmp_path):
 def test_out_of_range_values_fail_before_the_run_dir_exists(tmp_path, override, name):
     method = "count" if override.startswith("exploration") else "none"
     with pytest.raises(ValueError, match=f"{name}.*valid"):
-        Runner(_cfg([f"exploration={method}", override]), tmp_path / "run")
+        TrainLoop(_cfg([f"exploration={method}", override]), tmp_path / "run")
     assert not (tmp_path / "run").exists()
 
 
@@ -195,4 +195,4 @@ def test_a_missing_extra_logger_names_its_install(tmp_path, monkeypatch):
 
     monkeypatch.setattr(builtins, "__import__", no_tensorboard)
     with pytest.raises(ImportError, match=r"pip install 'vacerl_rl\[tensorboard\]'"):
-        Runner(_cfg(["exploration=none", "logger=tensorboard"]), tmp_path / "run")
+        TrainLoop(_cfg(["exploration=none", "logger=tensorboard"]), tmp_path / "run")

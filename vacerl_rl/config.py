@@ -5,7 +5,7 @@ Each config group's schema is the dataclass the code itself takes, written once:
 | group | schema | selects |
 |---|---|---|
 | ``task`` | :class:`TaskConfig` | the task id and how its env is built |
-| ``algo`` | one dataclass per algorithm (:data:`ALGOS`) | ``algo=ppo`` (``ppo_small``: shorter rollouts), ``algo=hac``, ``algo=ddpg_her`` |
+| ``algo`` | one dataclass per agent (:data:`ALGOS`, :data:`vacerl_rl.agents.AGENTS`) | ``algo=ppo`` (``ppo_small``: shorter rollouts), ``algo=hac``, ``algo=ddpg_her`` |
 | ``exploration`` | one dataclass per method (:data:`vacerl_rl.exploration.EXPLORATIONS`) | ``exploration=<name>`` |
 | ``causal`` | :class:`~vacerl_rl.causal.CausalDiscoveryConfig` | the discovery stage |
 | ``schedule`` | :class:`~vacerl_rl.exploration.ScheduleConfig` | H_s, T_s, the buffer size |
@@ -24,9 +24,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from vacerl_rl._checks import check
-from vacerl_rl.algos.ddpg_her import DDPGHERConfig
-from vacerl_rl.algos.hac_agent import HACConfig
-from vacerl_rl.algos.ppo import PPOConfig
+from vacerl_rl.agents import AGENTS
 from vacerl_rl.causal import CausalDiscoveryConfig
 from vacerl_rl.collectors import CollectorConfig
 from vacerl_rl.exploration import EXPLORATIONS, ScheduleConfig
@@ -44,8 +42,9 @@ __all__ = [
 ]
 
 
-#: ``algo=<name>`` -> its schema: PPO on the discrete tasks, HAC and DDPG+HER on the Fetch tasks
-ALGOS: dict[str, type] = {"ppo": PPOConfig, "hac": HACConfig, "ddpg_her": DDPGHERConfig}
+#: ``algo=<name>`` -> its schema (each agent's ``config_class``): PPO on the discrete tasks, HAC and
+#: DDPG+HER on the Fetch tasks
+ALGOS: dict[str, type] = {name: agent.config_class for name, agent in AGENTS.items()}
 
 
 @dataclass

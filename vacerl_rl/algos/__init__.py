@@ -12,8 +12,8 @@ from vacerl_rl.algos.goal_models import (
 )
 from vacerl_rl.algos.hac import BoundedQValue, HACLoss
 from vacerl_rl.algos.hac_agent import HACAgent, HACConfig, HACLevel
-from vacerl_rl.algos.ppo import ObsEncoder, PPOConfig, PPOUpdater, evaluate_policy, make_ppo_models
+from vacerl_rl.algos.ppo import ObsEncoder, PPOConfig, PPOUpdater, make_ppo_models
 
-__all__ = ["PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater", "evaluate_policy", "HACLoss", "BoundedQValue",
+__all__ = ["PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater", "HACLoss", "BoundedQValue",
            "HACAgent", "HACConfig", "HACLevel", "DDPGHERAgent", "DDPGHERConfig", "RunningNorm", "BoxTanh",
            "ConcatMLP", "make_goal_actor", "make_goal_critic", "ActorCriticOptimizer"]

@@ -6,11 +6,10 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
-import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
-from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
+from torchrl.envs import EnvBase
 from torchrl.modules import AdditiveGaussianModule, EGreedyModule
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
@@ -18,6 +17,7 @@ from vacerl_rl._checks import check
 from vacerl_rl._torchrl_private import collector_carrier, set_collector_carrier
 from vacerl_rl.algos.goal_models import ActorCriticOptimizer, make_goal_actor, make_goal_critic
 from vacerl_rl.data.her import make_her_buffer
+from vacerl_rl.evaluation import evaluate_policy
 
 __all__ = ["DDPGHERConfig", "DDPGHERAgent"]
 
@@ -145,14 +145,8 @@ class DDPGHERAgent:
         return {"loss_actor": la / steps, "loss_value": lv / steps} if steps else {}
 
     def evaluate(self, env: EnvBase, episodes: int) -> dict[str, float]:
-        """Deterministic episodes; success is the env's at an episode's last step."""
-        wins = ret = 0.0
-        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            for _ in range(episodes):
-                td = env.rollout(self.episode_steps, self.actor, break_when_any_done=True)
-                wins += float(td["next", "success"][-1])
-                ret += float(td["next", "reward"].sum())
-        return {"eval_success": wins / episodes, "eval_return": ret / episodes}
+        """The actor without noise on ``env`` (:func:`~vacerl_rl.evaluation.evaluate_policy`)."""
+        return evaluate_policy(env, self.actor, episodes, self.episode_steps, deterministic=True)
 
     def shutdown(self) -> None:
         self.collector.shutdown()

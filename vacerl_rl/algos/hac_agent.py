@@ -34,6 +34,7 @@ from vacerl_rl._checks import check
 from vacerl_rl.algos.goal_models import ActorCriticOptimizer, RunningNorm, make_goal_actor, make_goal_critic
 from vacerl_rl.algos.hac import HACLoss
 from vacerl_rl.envs.goal_space import GoalSpace
+from vacerl_rl.evaluation import evaluate_episodes
 from vacerl_rl.transforms.causal_subgoal import CausalSubgoalSampler
 
 __all__ = ["HACConfig", "HACLevel", "HACAgent"]
@@ -218,14 +219,9 @@ class HACAgent:
         return self.run_episode(train=True)
 
     def evaluate(self, env: EnvBase, episodes: int) -> dict[str, float]:
-        """Deterministic episodes on ``env`` (every level without noise, nothing stored); success
-        is the top goal reached."""
-        wins = ret = 0.0
-        for _ in range(episodes):
-            ep = self.run_episode(train=False, env=env)
-            wins += float(ep["next", "success"][-1])
-            ret += float(ep["next", "reward"].sum())
-        return {"eval_success": wins / episodes, "eval_return": ret / episodes}
+        """Deterministic episodes on ``env`` (every level without noise, nothing stored),
+        scored by :func:`~vacerl_rl.evaluation.evaluate_episodes`."""
+        return evaluate_episodes(lambda: self.run_episode(train=False, env=env), episodes)
 
     def shutdown(self) -> None:
         """Nothing to release (the loop's interface)."""

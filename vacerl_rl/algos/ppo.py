@@ -1,27 +1,27 @@
-"""PPO through TorchRL: actor-critic models, the GAE + ClipPPOLoss update, evaluation.
+"""PPO through TorchRL: actor-critic models and the GAE + ClipPPOLoss update.
 
 The paper's backbone is stable-baselines3's PPO with entropy coefficient 0.001; the defaults of
-:class:`PPOConfig` are SB3's. The loop that drives these pieces lives in :mod:`vacerl_rl.runner`.
+:class:`PPOConfig` are SB3's. The agent that drives these pieces in the training loop is
+:class:`~vacerl_rl.agents.PPOAgent`.
 """
 
 from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import Callable
 
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torch import nn
-from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
+from torchrl.envs import EnvBase
 from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from vacerl_rl._checks import check
 
-__all__ = ["PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater", "evaluate_policy"]
+__all__ = ["PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater"]
 
 log = logging.getLogger(__name__)
 
@@ -233,29 +233,3 @@ class PPOUpdater:
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
         self.optimizer.load_state_dict(state["optimizer"])
-
-
-@torch.no_grad()
-def evaluate_policy(
-    env: EnvBase, policy: Callable, episodes: int, max_steps: int, deterministic: bool = False
-) -> dict[str, float]:
-    """Mean return and success rate over ``episodes`` full episodes of a single env.
-
-    Args:
-        env: an unbatched env from :func:`vacerl_rl.envs.make_env` (seeded with evaluation seeds).
-        policy: the actor.
-        episodes: number of episodes.
-        max_steps: rollout cap per episode (the task's max steps).
-        deterministic: take the mode of the policy instead of sampling.
-
-    Returns:
-        ``{"eval_return": ..., "eval_success": ...}``.
-    """
-    returns, successes = [], []
-    etype = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
-    with set_exploration_type(etype):
-        for _ in range(episodes):
-            td = env.rollout(max_steps, policy, break_when_any_done=True)
-            returns.append(float(td["next", "reward"].sum()))
-            successes.append(float(td["next", "success"].any()))
-    return {"eval_return": sum(returns) / episodes, "eval_success": sum(successes) / episodes}

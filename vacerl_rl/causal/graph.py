@@ -214,6 +214,36 @@ class CausalGraph:
             where = f" at cell {int(o.argmax())}"
         return f"#{i} {name}{where} s={float(self.scores[i]):.3f}"
 
+    def tree_text(self) -> str:
+        """The causal tree as indented text, one node a line, each under the node it causes.
+
+        A line reads ``#k <action> [at cell c] s=<score>``: ``#k`` is the node's index in the graph
+        (0 is the goal step, the root), the action is its label (``action_names``; ``a=<index>``
+        without them), ``at cell c`` the one-hot cell of a FrozenLake observation, and ``s`` the
+        node's Phase 1 score. Nodes outside the tree are not listed.
+
+        Examples:
+            >>> g = CausalGraph.from_nodes(torch.eye(3), torch.eye(3)[:, :2], torch.tensor([0, 1, 0]),
+            ...                            torch.tensor([1.0, 0.3, 0.4]), torch.tensor([[0, 1, 0], [0, 0, 1],
+            ...                            [0, 0, 0]], dtype=torch.bool), "exact", 2)
+            >>> print(g.tree_text())
+            goal (root)
+              #1 a=1 at cell 1 s=0.300
+                #2 a=0 s=0.400
+        """
+        children: dict[int, list[int]] = {}
+        for child, parent in self.tree_edges():
+            children.setdefault(parent, []).append(child)
+        lines: list[str] = []
+
+        def walk(i: int, indent: int) -> None:
+            lines.append("  " * indent + self.node_label(i))
+            for c in children.get(i, []):
+                walk(c, indent + 1)
+
+        walk(0, 0)
+        return "\n".join(lines)
+
     def to_dot(self) -> str:
         """Graphviz source: every learned edge; tree edges bold, nodes outside the tree grey."""
         lines = ["digraph causal {", "  rankdir=BT;"]
@@ -228,7 +258,7 @@ class CausalGraph:
         return "\n".join(lines)
 
     def draw(self, path: str | os.PathLike, max_nodes: int = 24) -> None:
-        """Draws the causal tree to a PNG: one column per depth, each node with its label and, for
+        """Draws the causal tree to a PNG: one row per depth (the root on top), each node with its label and, for
         image observations (MiniGrid's 7×7×3 view), the observation drawn with MiniGrid's tiles
         (:func:`~vacerl_rl.envs.render.render_minigrid_view`)."""
         import matplotlib

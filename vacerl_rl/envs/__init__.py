@@ -1,10 +1,19 @@
 """Tasks of the paper as TorchRL envs."""
 
 from vacerl_rl.envs.minigrid_layouts import BlockedRoomsEnv, KeyCorridorUnitRewardEnv
-from vacerl_rl.envs.registry import MINIGRID_ACTIONS, TASKS, TaskSpec, make_env, make_gym_env
+from vacerl_rl.envs.registry import (
+    ACTION_NAMES,
+    MINIGRID_ACTIONS,
+    TASKS,
+    TaskSpec,
+    make_env,
+    make_gym_env,
+    task_action_names,
+)
 from vacerl_rl.envs.wrappers import NoisyTVWrapper
 
 __all__ = [
+    "ACTION_NAMES",
     "BlockedRoomsEnv",
     "KeyCorridorUnitRewardEnv",
     "MINIGRID_ACTIONS",
@@ -13,4 +22,5 @@ __all__ = [
     "TaskSpec",
     "make_env",
     "make_gym_env",
+    "task_action_names",
 ]

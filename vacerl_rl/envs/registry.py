@@ -29,9 +29,21 @@ from vacerl_rl.envs.wrappers import (
     SuccessInfo,
 )
 
-__all__ = ["TaskSpec", "TASKS", "make_env", "make_gym_env", "MINIGRID_ACTIONS"]
+__all__ = ["TaskSpec", "TASKS", "make_env", "make_gym_env", "MINIGRID_ACTIONS", "ACTION_NAMES", "task_action_names"]
 
 MINIGRID_ACTIONS = ("left", "right", "forward", "pickup", "drop", "toggle")
+#: labels of each task family's discrete actions, for the graph drawings (Noisy-TV's added by
+#: :func:`task_action_names`)
+ACTION_NAMES = {
+    "frozenlake": ("left", "down", "right", "up"),
+    "minigrid": MINIGRID_ACTIONS,
+    "minihack": tuple(f"a{i}" for i in range(16)),
+}
+#: how the discovery stage compares steps on each family's tasks when ``causal.mode`` is unset
+#: (docs/design.md, "Grouping"): FrozenLake's one-hot cells exactly, image and grid views by the
+#: cosine of the observations under the same action, Fetch's continuous steps by the cosine of the
+#: whole step vectors
+STEP_MATCH = {"frozenlake": "exact", "minigrid": "obs_cos", "minihack": "obs_cos", "fetch": "step_cos"}
 
 
 @dataclass(frozen=True)
@@ -55,7 +67,25 @@ class TaskSpec:
 
     @property
     def discrete(self) -> bool:
+        """Whether the task has discrete actions (every family but Fetch)."""
         return self.family != "fetch"
+
+    @property
+    def step_match(self) -> str:
+        """The discovery stage's ``causal.mode`` for this task when the config leaves it unset."""
+        return STEP_MATCH[self.family]
+
+
+def task_action_names(family: str, n_actions: int, noisy_tv: bool) -> list[str]:
+    """The labels of a task's ``n_actions`` actions; with Noisy-TV the last one is "watch TV".
+
+    Examples:
+        >>> task_action_names("frozenlake", 5, noisy_tv=True)
+        ['left', 'down', 'right', 'up', 'watch TV']
+    """
+    if not noisy_tv:
+        return list(ACTION_NAMES.get(family, ()))[:n_actions]
+    return list(ACTION_NAMES.get(family, ()))[: n_actions - 1] + [NoisyTVWrapper.ACTION_NAME]
 
 
 TASKS: dict[str, TaskSpec] = {

@@ -36,6 +36,7 @@ class AttentionExploration(DiscoveryMethod):
     applied; docs/design.md, "Speed")."""
 
     name = "attention"
+    provides = frozenset({"reward"})
     config_class = AttentionConfig
 
     def __init__(self, cfg: AttentionConfig, ctx: RunContext) -> None:

@@ -1,8 +1,8 @@
 """The shape every exploration method has: the hooks the training loop calls, and what it may read of the run.
 
 A method is one class with a config dataclass (its ``exploration`` schema). The loop in
-:mod:`vacerl_rl.runner` names no method: it appends :attr:`ExplorationMethod.transform` to the
-training env, calls :meth:`~ExplorationMethod.observe` on every batch,
+:mod:`vacerl_rl.loop` names no method: the agent takes :attr:`ExplorationMethod.transform` (or
+:attr:`ExplorationMethod.subgoal_sampler`), and the loop calls :meth:`~ExplorationMethod.observe` on every batch,
 :meth:`~ExplorationMethod.after_update` after every update and, for methods with rounds,
 :meth:`~ExplorationMethod.round` after the head phase and every ``schedule.rebuild_every`` frames;
 a checkpoint holds :meth:`~ExplorationMethod.state_dict`.
@@ -139,6 +139,10 @@ class ExplorationMethod:
     config_class: ClassVar[type] = ExplorationConfig
     #: the method collects ``schedule.head_frames`` with a random policy and then runs rounds
     uses_rounds: ClassVar[bool] = False
+    #: what the method gives an agent: ``"reward"`` (:attr:`transform` adds an intrinsic reward),
+    #: ``"subgoals"`` (:attr:`subgoal_sampler`, on a goal-conditioned task); an agent runs the
+    #: methods that give nothing or something it uses (:attr:`vacerl_rl.agents.Agent.uses`)
+    provides: ClassVar[frozenset[str]] = frozenset()
 
     def __init__(self, cfg: Any, ctx: RunContext) -> None:
         self.cfg, self.ctx = cfg, ctx

@@ -48,6 +48,7 @@ class CAIExploration(ExplorationMethod):
     :class:`~vacerl_rl.transforms.CAIRewardTransform` on it every round (rounds as VACERL's)."""
 
     name = "cai"
+    provides = frozenset({"reward"})
     config_class = CAIConfig
     uses_rounds = True
 

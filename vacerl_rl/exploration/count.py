@@ -35,6 +35,7 @@ class CountExploration(ExplorationMethod):
     """A :class:`~vacerl_rl.transforms.SimHashCountTransform` on every step; its counts are its state."""
 
     name = "count"
+    provides = frozenset({"reward"})
     config_class = CountConfig
 
     def __init__(self, cfg: CountConfig, ctx: RunContext) -> None:

@@ -44,6 +44,7 @@ class RNDExploration(ExplorationMethod):
     every PPO update on the same batch."""
 
     name = "rnd"
+    provides = frozenset({"reward"})
     config_class = RNDConfig
 
     def __init__(self, cfg: RNDConfig, ctx: RunContext) -> None:

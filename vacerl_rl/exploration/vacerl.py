@@ -67,6 +67,7 @@ class VACERLExploration(DiscoveryMethod):
     (``ctx.goal_space``: HAC), to the :class:`~vacerl_rl.transforms.CausalSubgoalSampler`."""
 
     name = "vacerl"
+    provides = frozenset({"reward", "subgoals"})
     config_class = VACERLConfig
 
     def __init__(self, cfg: VACERLConfig, ctx: RunContext) -> None:
