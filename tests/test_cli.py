@@ -14,8 +14,8 @@ from vacerl_rl.train import CONF_DIR
 ENV = {**os.environ, "HYDRA_FULL_ERROR": "1"}
 
 
-def _train(args, cwd, timeout=300):
-    return subprocess.run([sys.executable, "-m", "vacerl_rl.train", *args], cwd=cwd, env=ENV,
+def _train(args, cwd, timeout=300, env=None):
+    return subprocess.run([sys.executable, "-m", "vacerl_rl.train", *args], cwd=cwd, env=env or ENV,
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -29,6 +29,7 @@ def test_cli_smoke(tmp_path, task, extra):
     s = json.loads((out / "summary.json").read_text())
     assert s["task"] == task and s["frames"] >= 256 and 0.0 <= s["eval_success"] <= 1.0
     assert {"eval_return", "eval_success", "frames", "wall_s", "fps", "seed", "exploration"} <= set(s)
+    assert s["algo"] == "ppo_small"  # the preset the run was composed with (conf/config.yaml's default)
     assert (out / ".hydra" / "config.yaml").exists()
     header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
     assert header[:5] == ["frames", "episodes", "eval_return", "eval_success", "fps"]
@@ -74,9 +75,33 @@ def test_cli_stopped_run_exits_cleanly_and_resumes(tmp_path):
 
 
 def test_cli_resume_of_a_missing_directory_creates_nothing(tmp_path):
-    r = _train([f"resume={tmp_path / 'nowhere'}"], cwd=tmp_path)
+    r = _train([f"resume={tmp_path / 'nowhere'}"], cwd=tmp_path, env={k: v for k, v in ENV.items() if k != "HYDRA_FULL_ERROR"})
     assert r.returncode != 0 and "no such run directory" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr  # one line, no traceback
     assert not (tmp_path / "nowhere").exists() and not (tmp_path / "outputs").exists()
+
+
+@pytest.mark.parametrize("args,name", [(["frames=0"], "frames=0"),
+                                       (["algo=ppo", "task=FetchReach"], "algo=ppo does not run task 'FetchReach'"),
+                                       (["causal.phi_sim=1.5"], "causal.phi_sim=1.5")])
+def test_a_refused_run_prints_one_line_and_leaves_no_run_dir(tmp_path, args, name):
+    out = tmp_path / "run"
+    r = _train([*args, f"hydra.run.dir={out}"], cwd=tmp_path, env={k: v for k, v in ENV.items() if k != "HYDRA_FULL_ERROR"})
+    text = r.stdout + r.stderr
+    assert r.returncode == 1 and "Traceback" not in text, text[-3000:]
+    assert len([line for line in text.splitlines() if name in line]) == 1, text[-3000:]
+    assert not out.exists()
+
+
+def test_resuming_a_finished_run_through_the_cli_touches_no_file(tmp_path):
+    out = tmp_path / "run"
+    r = _train(["exploration=none", "algo.n_steps=128", "frames=256", "eval.episodes=1", "logger.progress=false",
+                f"hydra.run.dir={out}"], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    before = {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in out.rglob("*")}
+    r = _train([f"resume={out}"], cwd=tmp_path)
+    assert r.returncode == 0 and "this run finished at 256 frames" in r.stderr
+    assert {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in out.rglob("*")} == before  # train.log included
 
 
 def test_cli_negative_budget_fails_with_the_key(tmp_path):

@@ -28,3 +28,31 @@ def test_no_development_history_in_the_repository():
 
 def test_readme_is_about_200_lines():
     assert len((REPO / "README.md").read_text().splitlines()) <= 220
+
+
+def _readme_section(title: str) -> str:
+    text = (REPO / "README.md").read_text()
+    return text[text.index(f"## {title}"):].split("\n## ", 1)[0]
+
+
+def test_the_readme_script_runs_as_written(tmp_path):
+    """The custom-script section of README runs as it stands, with no torchrl warning about nested envs."""
+    block = _readme_section("The transforms in your own TorchRL script").split("```python\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "script.py").write_text(block)
+    r = subprocess.run([sys.executable, "-W", "always", "script.py"], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.startswith("goal (root)\n  #") and "Nested TransformedEnvs" not in r.stderr
+
+
+def test_the_readme_names_the_run_directory_as_it_is():
+    from vacerl_rl.config import TrainConfig
+    from vacerl_rl.loop import METRIC_FIELDS, ROUND_FIELDS
+
+    text = " ".join((REPO / "README.md").read_text().split())
+    for name, fields in (("metrics.csv", METRIC_FIELDS), ("rounds.csv", ROUND_FIELDS)):
+        listed = re.search(rf"`{re.escape(name)}` \(([^)]*)\)", text).group(1)
+        assert [f.strip() for f in listed.split(",")] == fields, name
+    assert "`checkpoint.pt` once a run is interrupted or `checkpoint.every` is set" in text
+    example = re.search(r'summary: \{.*?"seed": (\d+)', text)
+    assert example and int(example.group(1)) == TrainConfig().seed  # the example output is the default seed's

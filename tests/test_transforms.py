@@ -346,6 +346,31 @@ def test_attention_reward_values():
     assert float(t.bonus(OBS[[5]], torch.tensor([1]))) == pytest.approx(0.05 / math.sqrt(2))
 
 
+def test_every_transform_encodes_steps_with_the_graphs_encoder():
+    """A whitened, projected graph (as the stage learns on large continuous-action observations):
+    the reward and the attention transforms both find a node's own raw step, because both encode
+    with ``graph.encoder``, the encoder the stage fitted."""
+    from vacerl_rl.causal import StepEncoder
+
+    obs, action = torch.randn(6, 40), torch.randn(6, 2)
+    mask = torch.ones(1, 6, dtype=torch.bool)
+    enc, steps = StepEncoder.fit(obs[None], action[None], mask, None, encode_above=16, encode_dim=8, whiten=True)
+    assert enc.proj == (40, 8, 0) and enc.whiten.shape == (2, 10)
+    steps = steps[0]
+    adjacency = torch.zeros(3, 3, dtype=torch.bool)
+    adjacency[0, 1] = True  # node 1 causes the goal step
+    graph = CausalGraph.from_nodes(steps[[5, 1, 2]], obs[[5, 1, 2]], action[[5, 1, 2]], torch.tensor([1.0, 0.5, 0.4]),
+                                   adjacency, "step_cos", None, phi_sim=0.99, proj=list(enc.proj),
+                                   whiten=enc.whiten, dictionary=(steps[[1, 2]], torch.tensor([0.5, 0.4])))
+    assert graph.encoder.proj == enc.proj and torch.equal(graph.encoder.whiten, enc.whiten)
+    torch.testing.assert_close(graph.encode(obs, action), steps)
+    reward = CausalRewardTransform(graph, once_per_episode=False, episode_cap=None, scale=1.0)
+    assert reward.bonus(obs[[1, 2]], action[[1, 2]]).tolist()[0] > 0  # node 1, in the tree
+    attention = AttentionRewardTransform(alpha=1.0, mode="step_cos", phi_sim=0.99, n_actions=None)
+    attention.update_graph(graph)
+    assert attention.bonus(obs[[1, 2]], action[[1, 2]]).tolist() == pytest.approx([0.5, 0.4])
+
+
 def test_cai_reward_values_and_labels():
     t = CAIRewardTransform(obs_dim=4, n_actions=2, alpha=1.0, hidden=32)
     torch.manual_seed(0)

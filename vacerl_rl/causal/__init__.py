@@ -4,7 +4,7 @@ from vacerl_rl.causal.attention import StepTransformer
 from vacerl_rl.causal.discovery import SCORES, CausalDiscovery, CausalDiscoveryConfig
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, SlotMLP, build_samples, edges_from_eta
-from vacerl_rl.causal.steps import NodeIndex, greedy_group, match, obs_projection, step_vectors
+from vacerl_rl.causal.steps import NodeIndex, StepEncoder, greedy_group, match, obs_projection, step_vectors
 from vacerl_rl.causal.synthetic import synthetic_episodes
 from vacerl_rl.causal.tree import causal_tree, reduce_edges
 
@@ -16,6 +16,7 @@ __all__ = [
     "SCORES",
     "SCMLearner",
     "SlotMLP",
+    "StepEncoder",
     "StepTransformer",
     "build_samples",
     "causal_tree",

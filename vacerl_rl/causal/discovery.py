@@ -17,22 +17,11 @@ from vacerl_rl._checks import check, check_choice
 from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import EMPTY_PARENTS, SCMLearner, build_samples, edges_from_eta
-from vacerl_rl.causal.steps import (
-    SIM_MODES,
-    STEP_INPUTS,
-    greedy_group,
-    match,
-    obs_projection,
-    similarity_matrix,
-    step_observation,
-    step_vectors,
-)
+from vacerl_rl.causal.steps import SIM_MODES, STEP_INPUTS, StepEncoder, greedy_group, match, similarity_matrix
 
 #: how much more often a substitute parent of the root is in the successes lacking a parent than
 #: in those holding it (``causal.explain_away``)
 SUBSTITUTE_MARGIN = 0.5
-#: the smallest std a whitened dimension is divided by (a constant dimension stays near 0)
-WHITEN_MIN_STD = 1e-3
 
 __all__ = ["CausalDiscoveryConfig", "CausalDiscovery", "SCORES", "STEP_INPUTS", "phase_seed"]
 
@@ -330,8 +319,8 @@ class CausalDiscovery(TensorDictModuleBase):
         self.graph: CausalGraph | None = None
         self.last_info: dict = {}
         self._tf: StepTransformer | None = None
-        self.proj: list = []  # the observation encoding of the last round (see encode_above)
-        self.whiten: list = []  # [mean, std] of the last round's step vectors when whitened
+        #: how the last round made its step vectors (the graph carries it too)
+        self.encoder = StepEncoder(n_actions)
 
     # ------------------------------------------------------------------ helpers
     def _step_vectors(self, episodes: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
@@ -341,29 +330,18 @@ class CausalDiscovery(TensorDictModuleBase):
         if episodes.batch_dims != 2:
             raise ValueError(f"episodes must be a [E, L] TensorDict, got batch_size {list(episodes.batch_size)}")
         mask = episodes["mask"].bool()
-        obs = episodes["observation"].float()
+        next_obs = None
         if self.cfg.step_input == "delta":
             if ("next", "observation") not in episodes.keys(True):
                 raise KeyError("causal.step_input='delta' needs ('next', 'observation') in the episodes (a "
                                "SuccessBuffer built with keys=('observation', 'action', ('next', 'observation')));"
                                f" got {sorted(map(str, episodes.keys(True, True)))}")
-            lead_mask = mask.reshape(*mask.shape, *([1] * (obs.dim() - 2)))
-            obs = step_observation(obs, episodes["next", "observation"], "delta") * lead_mask
-        lead = obs.shape[:2]
-        if not torch.isfinite(obs.reshape(*lead, -1)[mask]).all():
-            bad = (~torch.isfinite(obs.reshape(*lead, -1))).any(-1) & mask
-            e, t = bad.nonzero()[0].tolist()
-            raise ValueError(f"NaN or inf in observations (episode {e}, step {t}); clean the buffer first")
-        obs_dim = int(obs.reshape(*lead, -1).shape[-1])
-        self.proj = [obs_dim, self.cfg.encode_dim, 0] if obs_dim > self.cfg.encode_above else []
-        proj = obs_projection(*self.proj) if self.proj else None
-        steps = step_vectors(obs, episodes["action"], self.n_actions, proj)
-        self.whiten = []
-        if self.cfg.whiten or (self.cfg.whiten is None and self.cfg.mode == "step_cos"):
-            real = steps[mask]
-            mean, std = real.mean(0), real.std(0, unbiased=False).clamp_min(WHITEN_MIN_STD)
-            self.whiten = [mean, std]
-            steps = (steps - mean) / std
+            next_obs = episodes["next", "observation"]
+        cfg = self.cfg
+        self.encoder, steps = StepEncoder.fit(
+            episodes["observation"], episodes["action"], mask, self.n_actions, cfg.step_input, next_obs,
+            encode_above=cfg.encode_above, encode_dim=cfg.encode_dim,
+            whiten=bool(cfg.whiten or (cfg.whiten is None and cfg.mode == "step_cos")))
         return steps, mask
 
     def _support(self, cand: torch.Tensor, steps: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -643,7 +621,7 @@ class CausalDiscovery(TensorDictModuleBase):
             else:
                 n_obs = Dm - episodes["action"].shape[-1]
                 actions = node_steps[:, n_obs:]
-            raw = node_steps * self.whiten[1] + self.whiten[0] if self.whiten else node_steps
+            raw = self.encoder.unwhiten(node_steps)
             if self.n_actions is None:
                 actions = raw[:, n_obs:]
             node_obs = (raw[:, :n_obs] if view_rows is None
@@ -651,8 +629,8 @@ class CausalDiscovery(TensorDictModuleBase):
             self.graph = CausalGraph.from_nodes(
                 node_steps, node_obs, actions, node_scores, adjacency, cfg.mode, self.n_actions,
                 cfg.phi_sim, eta=learner.eta.clone(), obs_shape=list(episodes["observation"].shape[2:]),
-                action_names=cfg.action_names, attention_order=cfg.attention_order, proj=self.proj,
-                dictionary=dictionary, whiten=torch.stack(self.whiten) if self.whiten else None,
+                action_names=cfg.action_names, attention_order=cfg.attention_order, proj=list(self.encoder.proj),
+                dictionary=dictionary, whiten=self.encoder.whiten,
                 reduce_shortcuts=cfg.reduce_shortcuts, allowed=allowed, step_input=cfg.step_input,
             )
             info["phase3_s"] = time.perf_counter() - t0

@@ -9,8 +9,8 @@ from pathlib import Path
 import torch
 from tensordict import tensorclass
 
+from vacerl_rl.causal.steps import StepEncoder
 from vacerl_rl.causal.steps import match as _match
-from vacerl_rl.causal.steps import obs_projection, step_observation, step_vectors
 
 __all__ = ["CausalGraph"]
 
@@ -111,23 +111,24 @@ class CausalGraph:
     def num_edges(self) -> int:
         return int(self.adjacency.sum())
 
+    @property
+    def encoder(self) -> StepEncoder:
+        """The :class:`~vacerl_rl.causal.steps.StepEncoder` the graph's steps were made with."""
+        return StepEncoder(self.n_actions or None, self.step_input, tuple(self.proj_spec),
+                           self.whiten if self.whiten.shape[0] else None)
+
     def encode(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor | None = None) -> torch.Tensor:
-        """Step vectors of raw ``(obs [N, ...], action [N])`` in the graph's space (encoded when the
-        graph was learned on encoded observations); a ``"delta"`` graph also needs ``next_obs``."""
-        obs = step_observation(obs, next_obs, self.step_input)
-        spec = self.proj_spec
-        proj = obs_projection(*spec) if spec else None
-        return self.whiten_steps(step_vectors(obs, action, self.n_actions or None, proj))
+        """Step vectors of raw ``(obs [N, ...], action [N])`` in the graph's space (:attr:`encoder`);
+        a ``"delta"`` graph also needs ``next_obs``."""
+        return self.encoder.encode(obs, action, next_obs)
 
     def raw_steps(self) -> torch.Tensor:
         """``[K, D]``: the node step vectors before whitening (``steps`` itself without ``whiten``)."""
-        return self.steps * self.whiten[1] + self.whiten[0] if self.whiten.shape[0] else self.steps
+        return self.encoder.unwhiten(self.steps)
 
     def whiten_steps(self, steps: torch.Tensor) -> torch.Tensor:
         """Step vectors standardised as the graph's ``steps`` are (unchanged without ``whiten``)."""
-        if self.whiten.shape[0] == 0:
-            return steps
-        return (steps - self.whiten[0]) / self.whiten[1]
+        return self.encoder.whiten_steps(steps)
 
     @property
     def proj_spec(self) -> list[int]:

@@ -1,7 +1,8 @@
 """Step vectors, the ``is_sim`` grouping and the abstraction map I (docs/design.md, "Steps").
 
 A *step* is ``(o, a)``; its step vector is ``concat(flatten(o), a)`` with ``a`` one-hot for
-discrete actions. Three similarity modes:
+discrete actions, made by one :class:`StepEncoder` that the discovery stage fits and every
+transform reuses through the graph. Three similarity modes:
 
 * ``"exact"`` (FrozenLake): equal step vectors;
 * ``"obs_cos"`` (other discrete tasks): same action and ``cos(o, o') > phi_sim``;
@@ -10,15 +11,20 @@ discrete actions. Three similarity modes:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable, Optional
+
 import numpy as np
 import torch
 
-__all__ = ["step_vectors", "step_observation", "obs_projection", "similarity_matrix", "NodeIndex", "match",
-           "greedy_group", "SIM_MODES", "STEP_INPUTS"]
+__all__ = ["StepEncoder", "step_vectors", "step_observation", "obs_projection", "similarity_matrix", "NodeIndex",
+           "match", "greedy_group", "SIM_MODES", "STEP_INPUTS", "WHITEN_MIN_STD"]
 
 SIM_MODES = ("exact", "obs_cos", "step_cos")
 #: what a step's observation part is made of (``causal.step_input``; docs/design.md, "Steps")
 STEP_INPUTS = ("observation", "delta")
+#: the smallest std a whitened dimension is divided by (a constant dimension stays near 0)
+WHITEN_MIN_STD = 1e-3
 
 
 _PROJ_CACHE: dict[tuple[int, int, int], torch.Tensor] = {}
@@ -66,6 +72,105 @@ def step_vectors(obs: torch.Tensor, action: torch.Tensor, n_actions: int | None,
     else:
         a = action.float()
     return torch.cat([o, a], dim=-1)
+
+
+@dataclass(frozen=True)
+class StepEncoder:
+    """How raw ``(o, a)`` pairs become step vectors, written once (docs/design.md, "Steps").
+
+    A step vector is ``concat(obs_part, a)``: the observation part is ``o_t`` (``step_input=
+    "observation"``) or ``o_{t+1} - o_t`` (``"delta"``), flattened and, above
+    ``causal.encode_above`` dimensions, projected (:func:`obs_projection`, spec ``proj``); the
+    action is one-hot with ``n_actions`` (raw for continuous actions, ``n_actions=None``); with
+    ``whiten`` (``[2, D]``: mean and std) every dimension is standardised. The discovery stage fits
+    it on a round's episodes (:meth:`fit`) and the round's :class:`~vacerl_rl.causal.CausalGraph`
+    carries it (``graph.encoder``), so every transform encodes steps as the stage did.
+
+    Examples:
+        >>> enc = StepEncoder(n_actions=2)
+        >>> enc.encode(torch.tensor([[1.0, 0.0]]), torch.tensor([1])).tolist()
+        [[1.0, 0.0, 0.0, 1.0]]
+        >>> StepEncoder(n_actions=2, step_input="delta").encode(
+        ...     torch.tensor([[1.0, 0.0]]), torch.tensor([0]), next_obs=torch.tensor([[0.0, 1.0]])).tolist()
+        [[-1.0, 1.0, 1.0, 0.0]]
+    """
+
+    n_actions: Optional[int]
+    step_input: str = "observation"
+    #: ``(obs_dim, dim, seed)`` of the observation projection, ``()`` for raw observations
+    proj: tuple = ()
+    #: ``[2, D]`` mean and std of the whitening, ``None`` for none
+    whiten: Optional[torch.Tensor] = None
+
+    @classmethod
+    def fit(cls, obs: torch.Tensor, action: torch.Tensor, mask: torch.Tensor, n_actions: int | None,
+            step_input: str = "observation", next_obs: torch.Tensor | None = None, encode_above: int = 4096,
+            encode_dim: int = 128, whiten: bool = False) -> tuple["StepEncoder", torch.Tensor]:
+        """The encoder of a set of padded episodes ``[E, L, ...]`` (``mask`` True on real steps)
+        and their step vectors ``[E, L, D]`` (padding steps zero before whitening)."""
+        part = step_observation(obs.float(), next_obs, step_input)
+        if step_input == "delta":  # padding steps have no next observation
+            part = part * mask.reshape(*mask.shape, *([1] * (part.dim() - mask.dim())))
+        flat = part.reshape(*mask.shape, -1)
+        if not torch.isfinite(flat[mask]).all():
+            e, t = ((~torch.isfinite(flat)).any(-1) & mask).nonzero()[0].tolist()
+            raise ValueError(f"NaN or inf in observations (episode {e}, step {t}); clean the buffer first")
+        obs_dim = int(flat.shape[-1])
+        proj = (obs_dim, int(encode_dim), 0) if obs_dim > encode_above else ()
+        enc = cls(n_actions, step_input, proj)
+        steps = enc.vectors(part, action)
+        if whiten:
+            real = steps[mask]
+            std = real.std(0, unbiased=False).clamp_min(WHITEN_MIN_STD)
+            enc = cls(n_actions, step_input, proj, torch.stack([real.mean(0), std]))
+            steps = enc.whiten_steps(steps)
+        return enc, steps
+
+    @property
+    def projection(self) -> torch.Tensor | None:
+        """The ``[obs_dim, dim]`` projection matrix, or ``None``."""
+        return obs_projection(*self.proj) if self.proj else None
+
+    def observation(self, obs: torch.Tensor, next_obs: torch.Tensor | None = None) -> torch.Tensor:
+        """The observation part of the steps (:func:`step_observation`)."""
+        return step_observation(obs, next_obs, self.step_input)
+
+    def vectors(self, obs_part: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Step vectors of observation parts (:meth:`observation`) and actions, whitened."""
+        return self.whiten_steps(step_vectors(obs_part, action, self.n_actions, self.projection))
+
+    def encode(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor | None = None) -> torch.Tensor:
+        """Step vectors of raw ``(obs, action)`` (``next_obs`` too for ``step_input="delta"``)."""
+        return self.vectors(self.observation(obs, next_obs), action)
+
+    def whiten_steps(self, steps: torch.Tensor) -> torch.Tensor:
+        """``steps`` standardised (unchanged without ``whiten``)."""
+        return steps if self.whiten is None else (steps - self.whiten[0]) / self.whiten[1]
+
+    def unwhiten(self, steps: torch.Tensor) -> torch.Tensor:
+        """The inverse of :meth:`whiten_steps`."""
+        return steps if self.whiten is None else steps * self.whiten[1] + self.whiten[0]
+
+    def numpy_one(self) -> Callable[[torch.Tensor, torch.Tensor], np.ndarray]:
+        """:meth:`vectors` of one step as a float32 numpy vector, for a transform's one-env path
+        (free of torch's per-op dispatch; the same float32 arithmetic)."""
+        proj = self.projection.numpy() if self.proj else None
+        white = self.whiten.numpy() if self.whiten is not None else None
+        n_actions = self.n_actions
+
+        def one(obs_part: torch.Tensor, action: torch.Tensor) -> np.ndarray:
+            o = obs_part.detach().cpu().numpy().ravel().astype(np.float32, copy=False)
+            if proj is not None:
+                o = o @ proj
+            if n_actions is None:
+                v = np.concatenate([o, action.detach().cpu().numpy().ravel().astype(np.float32, copy=False)])
+            else:
+                a = np.zeros(n_actions, dtype=np.float32)
+                a[max(int(action.item()), 0)] = 1.0
+                v = np.concatenate([o, a])
+            return v if white is None else (v - white[0]) / white[1]
+
+        return one
 
 
 def similarity_matrix(steps: torch.Tensor, nodes: torch.Tensor, mode: str, phi_sim: float,

@@ -7,7 +7,7 @@ from typing import Any
 import torch
 
 from vacerl_rl.causal.graph import CausalGraph
-from vacerl_rl.causal.steps import NodeIndex, match, obs_projection, step_vectors
+from vacerl_rl.causal.steps import NodeIndex, StepEncoder, match
 from vacerl_rl.transforms._base import IntrinsicRewardTransform, count_visits
 
 __all__ = ["AttentionRewardTransform"]
@@ -40,23 +40,21 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
         self.table = torch.zeros(0, 0)
         self.scores = torch.zeros(0)
         self.counts = torch.zeros(0, dtype=torch.long)
-        self.proj: list = []
+        #: how steps are encoded to match the table (the graph's, after :meth:`update_graph`)
+        self.encoder = StepEncoder(n_actions)
 
     counts_visits = True
 
     def update_graph(self, graph: CausalGraph) -> None:
         """New dictionary from a round's graph (its ``dictionary_steps``, ``dictionary_scores`` and
-        observation encoding)."""
-        self.update_table(graph.dictionary_steps, graph.dictionary_scores, proj=graph.proj_spec,
-                          step_input=graph.step_input)
+        step encoder)."""
+        self.update_table(graph.dictionary_steps, graph.dictionary_scores, encoder=graph.encoder)
 
-    def update_table(self, steps: torch.Tensor, scores: torch.Tensor, proj: list | None = None,
-                     step_input: str = "observation") -> None:
-        """New dictionary; entries that match an old one keep its visit count. ``proj`` is the
-        observation encoding the steps were made with (``CausalGraph.proj_spec``), ``step_input``
-        what their observation part is (``CausalGraph.step_input``)."""
-        self.proj = list(proj or [])
-        self.step_input = str(step_input)
+    def update_table(self, steps: torch.Tensor, scores: torch.Tensor, encoder: StepEncoder | None = None) -> None:
+        """New dictionary; entries that match an old one keep its visit count. ``encoder`` is how the
+        steps were made (:attr:`CausalGraph.encoder`; ``None``: raw observations and one-hot actions)."""
+        self.encoder = encoder if encoder is not None else StepEncoder(self.n_actions)
+        self.step_input = self.encoder.step_input
         counts = torch.zeros(steps.shape[0], dtype=torch.long)
         if self.table.shape[0] and steps.shape[0]:
             old = match(steps.float(), self.table, self.mode, self.phi_sim, self.n_actions)
@@ -68,8 +66,7 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
         n = obs.shape[0]
         if self.table.shape[0] == 0:
             return torch.zeros(n)
-        proj = obs_projection(*self.proj) if self.proj else None
-        entry = self._index.match(step_vectors(obs, action, self.n_actions, proj).reshape(n, -1))
+        entry = self._index.match(self.encoder.vectors(obs, action).reshape(n, -1))
         hit = entry >= 0
         ids = entry[hit]
         visits = count_visits(self.counts, ids, update)
@@ -78,11 +75,13 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
         return bonus
 
     def get_extra_state(self) -> Any:
+        e = self.encoder
         return {"table": self.table.clone(), "scores": self.scores.clone(), "counts": self.counts.clone(),
-                "proj": list(self.proj), "step_input": self.step_input}
+                "encoder": {"proj": list(e.proj), "step_input": e.step_input, "whiten": e.whiten}}
 
     def set_extra_state(self, state: Any) -> None:
         self.table, self.scores, self.counts = state["table"], state["scores"], state["counts"]
         self._index = NodeIndex(self.table, self.mode, self.phi_sim, self.n_actions)
-        self.proj = list(state.get("proj", []))
-        self.step_input = str(state.get("step_input", "observation"))
+        e = state["encoder"]
+        self.encoder = StepEncoder(self.n_actions, e["step_input"], tuple(e["proj"]), e["whiten"])
+        self.step_input = self.encoder.step_input

@@ -11,7 +11,7 @@ from tensordict import TensorDictBase
 from torchrl.envs.transforms.utils import _get_reset
 
 from vacerl_rl.causal.graph import CausalGraph
-from vacerl_rl.causal.steps import NodeIndex, obs_projection, step_vectors
+from vacerl_rl.causal.steps import NodeIndex
 from vacerl_rl.transforms._base import IntrinsicRewardTransform, count_visits, occurrence_rank
 
 __all__ = ["CausalRewardTransform"]
@@ -107,13 +107,11 @@ class CausalRewardTransform(IntrinsicRewardTransform):
         self.graph, self.counts, self.paid = graph, counts, paid
         self._k = int(graph.num_nodes)
         self.step_input = graph.step_input
-        # plain tensors for the per-step path (a tensorclass attribute costs tens of µs)
-        spec = graph.proj_spec
-        self._n_actions = int(graph.n_actions) or None
-        self._index = NodeIndex(graph.steps, graph.mode, graph.phi_sim, self._n_actions)
-        self._proj = obs_projection(*spec) if spec else None
-        self._whiten = graph.whiten.clone() if graph.whiten.shape[0] else None
-        self._whiten_np = self._whiten.numpy() if self._whiten is not None else None  # the one-env path
+        # the graph's step encoder, kept out of the tensorclass for the per-step path (a tensorclass
+        # attribute costs tens of µs), and its numpy form for the one-env path
+        self._encoder = graph.encoder
+        self._encode_one = self._encoder.numpy_one()
+        self._index = NodeIndex(graph.steps, graph.mode, graph.phi_sim, self._encoder.n_actions)
         depth = graph.depth
         h = max(graph.height, 1)
         r0 = self.alpha * self.r_goal / h
@@ -136,33 +134,14 @@ class CausalRewardTransform(IntrinsicRewardTransform):
     # ------------------------------------------------------------------ the bonus
     def _match(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """The node of each step (-1: none), one tensor operation for the whole batch."""
-        n = obs.shape[0]
-        steps = step_vectors(obs, action, self._n_actions, self._proj).reshape(n, -1)
-        if self._whiten is not None:
-            steps = (steps - self._whiten[0]) / self._whiten[1]
-        return self._index.match(steps)
-
-    def _step_vector_np(self, obs: torch.Tensor, action: torch.Tensor) -> np.ndarray:
-        """``step_vectors`` of one step, as a float32 numpy vector."""
-        o = obs.detach().cpu().numpy().ravel().astype(np.float32, copy=False)
-        if self._proj is not None:
-            o = o @ self._proj.numpy()
-        if self._n_actions is None:
-            v = np.concatenate([o, action.detach().cpu().numpy().ravel().astype(np.float32, copy=False)])
-        else:
-            a = np.zeros(self._n_actions, dtype=np.float32)
-            a[max(int(action.item()), 0)] = 1.0
-            v = np.concatenate([o, a])
-        if self._whiten is not None:
-            v = (v - self._whiten_np[0]) / self._whiten_np[1]
-        return v
+        return self._index.match(self._encoder.vectors(obs, action).reshape(obs.shape[0], -1))
 
     def _step_one(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         """``env.step`` of one unbatched env: the batch path's float32 arithmetic on numpy scalars and
         views of the counts, free of torch's per-op dispatch (a few µs instead of tens)."""
         r = np.float32(0.0)
         if self._k:
-            k = self._index.match_one(self._step_vector_np(self._obs(tensordict, next_tensordict),
+            k = self._index.match_one(self._encode_one(self._obs(tensordict, next_tensordict),
                                                            tensordict.get(self.action_key)))
             if k >= 0:
                 counts = self.counts.numpy()
