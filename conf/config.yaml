@@ -14,9 +14,6 @@ defaults:
   - experiment: null   # e.g. experiment=table1/fl4x4 (conf/experiment/)
   - override hydra/job_logging: default
 
-frames: 10000
-schedule:
-  rebuild_every: 4000
 
 hydra:
   run:  # resume=<run dir> continues in that directory

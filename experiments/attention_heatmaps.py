@@ -29,7 +29,7 @@ from matplotlib.patches import Rectangle  # noqa: E402
 from vacerl_rl._torchrl_private import gym_env  # noqa: E402
 from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig  # noqa: E402
 from vacerl_rl.envs import MINIGRID_ACTIONS, make_env  # noqa: E402
-from vacerl_rl.envs.scripted import pad_episodes, scripted_episodes  # noqa: E402
+from vacerl_rl.testing.scripted import pad_episodes, scripted_episodes  # noqa: E402
 
 from table1 import head_commit  # experiments/ is on sys.path when this runs as a script  # isort: skip
 

@@ -36,8 +36,9 @@ from pathlib import Path
 
 import torch
 
-from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
+from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig
 from vacerl_rl.causal.attention import StepTransformer, attention_scores, train_step_transformer
+from vacerl_rl.testing import synthetic_episodes
 
 log = logging.getLogger("bench_discovery")
 
@@ -69,7 +70,7 @@ LATE = {"mg1": ("MG-1", 20, 250, 500, 100), "mg2": ("MG-2", 70, 470, 500, 100)}
 def late_buffer(case: str, cache: Path | None = None):
     """A late buffer of MG-1 or MG-2 (see the module docstring) as one padded TensorDict, and its M;
     loaded from ``cache`` when that file exists, else built (and saved there when given)."""
-    from vacerl_rl.envs.scripted import random_episodes, scripted_episodes, with_failures
+    from vacerl_rl.testing.scripted import random_episodes, scripted_episodes, with_failures
 
     if cache is not None and cache.exists():
         return torch.load(cache, weights_only=False)

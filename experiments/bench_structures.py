@@ -32,8 +32,9 @@ from pathlib import Path
 
 import torch
 
-from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
+from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig
 from vacerl_rl.causal.discovery import SCORES
+from vacerl_rl.testing import synthetic_episodes
 
 from table1 import head_commit  # experiments/ is on sys.path when this runs as a script  # isort: skip
 

@@ -18,7 +18,7 @@ import torch
 
 from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig
 from vacerl_rl.envs import MINIGRID_ACTIONS
-from vacerl_rl.envs.scripted import random_episodes, scripted_episodes, with_failures
+from vacerl_rl.testing.scripted import random_episodes, scripted_episodes, with_failures
 
 from table1 import head_commit  # experiments/ is on sys.path when this runs as a script  # isort: skip
 

@@ -14,7 +14,8 @@ import logging
 
 import torch
 
-from vacerl_rl.causal import SCORES, CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
+from vacerl_rl.causal import SCORES, CausalDiscovery, CausalDiscoveryConfig
+from vacerl_rl.testing import synthetic_episodes
 
 log = logging.getLogger("synthetic_chain")
 A, B, C, G = (1, 0), (5, 1), (9, 2), (15, 3)

@@ -190,7 +190,7 @@ def test_one_episode_and_length_one_episodes():
 
 def test_real_mg2_episodes_through_the_stage():
     from vacerl_rl.envs import MINIGRID_ACTIONS
-    from vacerl_rl.envs.scripted import scripted_episodes
+    from vacerl_rl.testing.scripted import scripted_episodes
 
     eps = scripted_episodes("MG-2", [0, 1, 2, 3])
     m = eps["mask"]

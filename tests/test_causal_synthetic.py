@@ -11,7 +11,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig, synthetic_episodes
+from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig
+from vacerl_rl.testing import synthetic_episodes
 
 A, B, C, G, X = (1, 0), (5, 1), (9, 2), (15, 3), (6, 0)
 

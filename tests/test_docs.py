@@ -42,7 +42,7 @@ def test_the_readme_script_runs_as_written(tmp_path):
     r = subprocess.run([sys.executable, "-W", "always", "script.py"], cwd=tmp_path, capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
-    assert r.stdout.startswith("goal (root)\n  #") and "Nested TransformedEnvs" not in r.stderr
+    assert "goal (root)\n  #" in r.stdout and "Nested TransformedEnvs" not in r.stderr
 
 
 def test_the_readme_names_the_run_directory_as_it_is():

@@ -3,8 +3,9 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
+from vacerl_rl._torchrl_private import gym_env
 from vacerl_rl.envs import TASKS, BlockedRoomsEnv, make_env
-from vacerl_rl.envs.scripted import FROZENLAKE_4X4_SOLUTION, solve_blocked_rooms
+from vacerl_rl.testing.scripted import FROZENLAKE_4X4_SOLUTION, solve_blocked_rooms
 
 EXPECTED_OBS = {
     "FL-4x4": (16,), "FL-8x8": (64,), "MG-1": (7, 7, 3), "MG-2": (7, 7, 3), "MG-3": (7, 7, 3),
@@ -45,7 +46,7 @@ def test_unknown_task_lists_valid_ids():
 
 
 def _unwrapped(env):
-    return env.base_env._env.unwrapped
+    return gym_env(env).unwrapped
 
 
 def _grid_objects(un, kind):
@@ -77,7 +78,7 @@ def test_blocked_layouts(task, rooms, interior, max_steps):
             assert len(_grid_objects(un, "ball")) == 2  # blocker + distractor
             assert len(_grid_objects(un, "key")) == 2  # door key + distractor
             assert len(un.distractor_objs) == 2
-        assert env.base_env._env._max_episode_steps == max_steps
+        assert gym_env(env)._max_episode_steps == max_steps
 
 
 def test_mg1_layout():
@@ -229,7 +230,7 @@ def test_vectorised_env_flags_success_in_the_right_env():
 
 
 def test_scripted_mg1_and_detours_end_in_success():
-    from vacerl_rl.envs.scripted import scripted_episodes
+    from vacerl_rl.testing.scripted import scripted_episodes
 
     eps = scripted_episodes("MG-1", [0, 1, 2], detour=40)
     plain = scripted_episodes("MG-1", [0, 1, 2])
@@ -240,7 +241,7 @@ def test_scripted_mg1_and_detours_end_in_success():
 
 
 def test_random_episodes_are_failures_of_full_length():
-    from vacerl_rl.envs.scripted import random_episodes
+    from vacerl_rl.testing.scripted import random_episodes
 
     eps = random_episodes("MG-2", [5, 6], max_steps=30)
     assert eps.batch_size[0] == 2 and not eps["success"].any()

@@ -9,7 +9,7 @@ from torchrl.collectors import Collector
 from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig, CausalGraph
 from vacerl_rl.data import SuccessBuffer
 from vacerl_rl.envs import make_env
-from vacerl_rl.envs.scripted import FROZENLAKE_4X4_SOLUTION
+from vacerl_rl.testing.scripted import FROZENLAKE_4X4_SOLUTION
 from vacerl_rl.transforms import AddIntrinsicReward, CausalRewardTransform
 
 #: toy task: P cells, then "carries the key", "door open", "at the goal"

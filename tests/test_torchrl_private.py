@@ -43,3 +43,30 @@ def test_ray_weight_sync_wait_is_settable():
         assert ray_weight_sync_timeout() == timedelta(seconds=123)
     finally:
         set_ray_weight_sync_timeout(before.total_seconds())
+
+
+def test_partial_reset_mask_and_empty_buffer_state():
+    import torch
+    from tensordict import TensorDict
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    from vacerl_rl._torchrl_private import buffer_state_holds_data, reset_mask
+
+    td = TensorDict({"_reset": torch.tensor([[True], [False]])}, [2])
+    assert reset_mask(td).reshape(-1).tolist() == [True, False]
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(4))
+    assert not buffer_state_holds_data(rb.state_dict())
+    rb.extend(TensorDict({"x": torch.zeros(2)}, [2]))
+    assert buffer_state_holds_data(rb.state_dict())
+
+
+def test_time_limit_step_counter():
+    from vacerl_rl._gym_private import elapsed_steps, set_elapsed_steps, time_limits
+
+    env = gym.make("FrozenLake-v1", max_episode_steps=7)
+    env.reset(seed=0)
+    env.step(0)
+    (limit,) = time_limits(env)
+    assert elapsed_steps(limit) == 1
+    set_elapsed_steps(limit, 5)
+    assert elapsed_steps(limit) == 5

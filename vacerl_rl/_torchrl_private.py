@@ -1,9 +1,10 @@
 """The private torchrl attributes the project relies on, in one place (private).
 
-Exact resume needs two things torchrl keeps private: the tensordict a ``Collector`` carries from one
-batch to the next (the envs' current step), and the gym env behind a ``GymWrapper``. The Ray
-backend needs a third: the time torchrl's Ray weight sync waits for a remote collector to join
-(a fixed 60 s, too short on a loaded machine). ``tests/test_torchrl_private.py`` fails loudly when
+Exact resume needs three things torchrl keeps private: the tensordict a ``Collector`` carries from
+one batch to the next (the envs' current step), the gym env behind a ``GymWrapper``, and whether a
+lazy storage's saved state holds data (an empty one cannot be loaded). The Ray backend needs the
+time torchrl's Ray weight sync waits for a remote collector to join (a fixed 60 s, too short on a
+loaded machine), and a per-episode transform the mask of the envs a partial reset resets. ``tests/test_torchrl_private.py`` fails loudly when
 an upgrade renames them.
 """
 
@@ -11,12 +12,14 @@ from __future__ import annotations
 
 from datetime import timedelta
 
+import torch
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
+from torchrl.envs.transforms.utils import _get_reset
 
 __all__ = ["collector_carrier", "set_collector_carrier", "gym_env", "set_gym_env", "ray_weight_sync_timeout",
-           "set_ray_weight_sync_timeout"]
+           "set_ray_weight_sync_timeout", "reset_mask", "buffer_state_holds_data"]
 
 
 def collector_carrier(collector: Collector) -> TensorDictBase:
@@ -49,3 +52,14 @@ def set_ray_weight_sync_timeout(seconds: float) -> None:
     from torchrl.weight_update import _ray
 
     _ray._DIST_TIMEOUT = timedelta(seconds=seconds)
+
+
+def reset_mask(tensordict: TensorDictBase) -> torch.Tensor:
+    """The envs a (partial) reset resets, from the ``"_reset"`` entry torchrl passes a transform's ``_reset``."""
+    return _get_reset("_reset", tensordict)
+
+
+def buffer_state_holds_data(state: dict) -> bool:
+    """Whether a replay buffer's ``state_dict()`` holds stored data (a lazy storage that was never
+    written has no shape, and loading it fails)."""
+    return bool(state["_storage"].get("initialized", False))

@@ -49,7 +49,16 @@ ALGOS: dict[str, type] = {name: agent.config_class for name, agent in AGENTS.ite
 
 @dataclass
 class TaskConfig:
-    """Which task and how it is built (see :func:`vacerl_rl.envs.make_env`)."""
+    """Which task and how it is built (see :func:`vacerl_rl.envs.make_env`).
+
+    Attributes:
+        id: the task id (:data:`vacerl_rl.envs.TASKS`: ``FL-4x4`` ... ``FetchPickAndPlace``).
+        noisy_tv: add the Noisy-TV action ("watch TV": white noise, the state unchanged) to a
+            discrete task.
+        max_steps: the episode cap; ``None``: the task's own (:attr:`vacerl_rl.envs.TaskSpec.max_steps`).
+        minihack_obs_key: the MiniHack observation (``pixel_crop``, ``colors``, ``glyphs_crop``, ...).
+        downsample: the factor MiniHack pixels are downsampled by.
+    """
 
     id: str = "FL-4x4"
     noisy_tv: bool = False
@@ -61,7 +70,14 @@ class TaskConfig:
 @dataclass
 class LoggerConfig:
     """Where metrics go: CSV always; TensorBoard (``pip install tensorboard``) and wandb
-    (``pip install wandb``) on request."""
+    (``pip install wandb``) on request.
+
+    Attributes:
+        tensorboard: also log to TensorBoard (``<run dir>/tb``).
+        wandb: also log to Weights & Biases.
+        wandb_project: the wandb project.
+        progress: show a progress bar on the console.
+    """
 
     tensorboard: bool = False
     wandb: bool = False
@@ -71,8 +87,14 @@ class LoggerConfig:
 
 @dataclass
 class EvalConfig:
-    """Evaluation: ``episodes`` episodes on seeds disjoint from training, every ``every`` frames
-    (0: only at the end)."""
+    """Evaluation on seeds disjoint from training.
+
+    Attributes:
+        episodes: episodes per evaluation.
+        every: frames between evaluations (0: only at the end).
+        deterministic: PPO acts by the mode of its policy instead of sampling (HAC and DDPG+HER
+            always evaluate without noise).
+    """
 
     episodes: int = 50
     every: int = 0
@@ -85,7 +107,11 @@ class EvalConfig:
 
 @dataclass
 class CheckpointConfig:
-    """Checkpoint every ``every`` frames (0: only on interruption)."""
+    """Checkpoints.
+
+    Attributes:
+        every: frames between checkpoints (0: only on interruption).
+    """
 
     every: int = 0
 
@@ -95,10 +121,23 @@ class CheckpointConfig:
 
 @dataclass
 class TrainConfig:
-    """Top-level config of ``vacerl-train``.
+    """Top-level config of ``vacerl-train``; its defaults are the main job (VACERL on FL-4x4 with
+    ``algo=ppo_small``, 10k frames; ``conf/config.yaml`` picks the groups).
 
     Attributes:
+        task: the task (:class:`TaskConfig`).
+        algo: the agent's config (``algo=<name>``: one dataclass per agent, :data:`ALGOS`).
+        exploration: the exploration method's config (``exploration=<name>``).
+        causal: the discovery stage (:class:`~vacerl_rl.causal.CausalDiscoveryConfig`).
+        schedule: head phase, rounds and buffers (:class:`~vacerl_rl.exploration.ScheduleConfig`).
+        logger: where metrics go (:class:`LoggerConfig`).
+        eval: evaluations (:class:`EvalConfig`).
+        checkpoint: checkpoints (:class:`CheckpointConfig`).
+        collector: how batches are collected (:class:`~vacerl_rl.collectors.CollectorConfig`).
+        seed: the run's seed (training envs ``seed + i``, evaluation envs a disjoint range).
         frames: environment frames in all, head frames included (rounded up to whole batches).
+        device: the torch device of envs and networks.
+        torch_threads: torch threads of the training process (1: one core per run).
         resume: a run directory holding ``checkpoint.pt`` to continue (a finished run is left as it is).
         stop_after_frames: stop (with a checkpoint) once this many frames are done, as an
             interruption would.
@@ -114,7 +153,7 @@ class TrainConfig:
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
     collector: CollectorConfig = field(default_factory=CollectorConfig)
     seed: int = 0
-    frames: int = 5000
+    frames: int = 10000
     device: str = "cpu"
     torch_threads: int = 1
     resume: Optional[str] = None

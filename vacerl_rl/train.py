@@ -102,6 +102,7 @@ def run(cfg: DictConfig, run_dir: str | os.PathLike, algo_label: str | None = No
         saved.resume = str(resume)
         cfg, algo_label = saved, state.get("algo_label")
     loop = TrainLoop(cfg, run_dir, algo_label=algo_label)
+    log.info("run dir: %s", loop.run_dir)
     summary = loop.train(resume=bool(resume))
     graph = loop.exploration.graph
     if graph is not None:
@@ -112,10 +113,17 @@ def run(cfg: DictConfig, run_dir: str | os.PathLike, algo_label: str | None = No
 def _remove_refused_run_dir(run_dir: Path) -> None:
     """Removes the directory Hydra made for a refused run, if it holds only Hydra's own files."""
     if run_dir.is_dir() and {p.name for p in run_dir.iterdir()} <= {".hydra", "train.log"}:
-        for handler in logging.getLogger().handlers:  # Hydra's file handler writes train.log
-            if isinstance(handler, logging.FileHandler) and Path(handler.baseFilename).parent == run_dir:
+        root = logging.getLogger()
+        for handler in list(root.handlers):  # Hydra's file handler writes train.log
+            if isinstance(handler, logging.FileHandler) and Path(handler.baseFilename).parent == run_dir.resolve():
+                root.removeHandler(handler)
                 handler.close()
         shutil.rmtree(run_dir, ignore_errors=True)
+        stop = Path.cwd().resolve()
+        for parent in run_dir.resolve().parents:  # the empty folders above it that Hydra made (outputs/<date>/)
+            if parent == stop or stop.is_relative_to(parent) or any(parent.iterdir()):
+                break
+            parent.rmdir()
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
@@ -125,15 +133,15 @@ def hydra_main(cfg: DictConfig) -> float:
     hc = hydra.core.hydra_config.HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
     try:
-        if not cfg.get("resume"):
-            log.info("run dir: %s", run_dir)
         summary = run(cfg, run_dir, algo_label=hc.runtime.choices.get("algo"))
     except (ValueError, FileNotFoundError) as err:
+        full = os.environ.get("HYDRA_FULL_ERROR") == "1"
+        if not full:
+            log.error("%s", err)
         if cfg.get("resume") is None:
             _remove_refused_run_dir(run_dir)
-        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+        if full:
             raise
-        log.error("%s", err)
         sys.exit(1)
     log.info("summary: %s", json.dumps(summary))
     return float(summary.get("eval_success", float("nan")))

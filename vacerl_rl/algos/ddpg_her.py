@@ -14,7 +14,7 @@ from torchrl.modules import AdditiveGaussianModule, EGreedyModule
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
 from vacerl_rl._checks import check
-from vacerl_rl._torchrl_private import collector_carrier, set_collector_carrier
+from vacerl_rl._torchrl_private import buffer_state_holds_data, collector_carrier, set_collector_carrier
 from vacerl_rl.algos.goal_models import ActorCriticOptimizer, make_goal_actor, make_goal_critic
 from vacerl_rl.data.her import make_her_buffer
 from vacerl_rl.evaluation import evaluate_policy
@@ -159,7 +159,7 @@ class DDPGHERAgent:
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
         self.optim.load_state_dict(state["optim"])
-        if state["buffer"]["_storage"].get("initialized", False):
+        if buffer_state_holds_data(state["buffer"]):
             self.buffer.load_state_dict(state["buffer"])
         self.frames, self._owed = int(state["frames"]), float(state["owed"])
         self.collector.load_state_dict(state["collector"])

@@ -31,6 +31,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import step_mdp
 
 from vacerl_rl._checks import check
+from vacerl_rl._torchrl_private import buffer_state_holds_data
 from vacerl_rl.algos.goal_models import ActorCriticOptimizer, RunningNorm, make_goal_actor, make_goal_critic
 from vacerl_rl.algos.hac import HACLoss
 from vacerl_rl.envs.goal_space import GoalSpace
@@ -146,7 +147,7 @@ class HACLevel:
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
         self.optim.load_state_dict(state["optim"])
-        if state["buffer"]["_storage"].get("initialized", False):
+        if buffer_state_holds_data(state["buffer"]):
             self.buffer.load_state_dict(state["buffer"])
 
 

@@ -5,7 +5,6 @@ from vacerl_rl.causal.discovery import SCORES, CausalDiscovery, CausalDiscoveryC
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.scm import SCMLearner, SlotMLP, build_samples, edges_from_eta
 from vacerl_rl.causal.steps import NodeIndex, StepEncoder, greedy_group, match, obs_projection, step_vectors
-from vacerl_rl.causal.synthetic import synthetic_episodes
 from vacerl_rl.causal.tree import causal_tree, reduce_edges
 
 __all__ = [
@@ -26,5 +25,4 @@ __all__ = [
     "obs_projection",
     "reduce_edges",
     "step_vectors",
-    "synthetic_episodes",
 ]

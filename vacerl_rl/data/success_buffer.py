@@ -9,6 +9,8 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 
+from vacerl_rl._torchrl_private import buffer_state_holds_data
+
 __all__ = ["SuccessBuffer"]
 
 log = logging.getLogger(__name__)
@@ -127,7 +129,7 @@ class SuccessBuffer(TensorDictReplayBuffer):
 
     def load_checkpoint_state(self, state: dict) -> None:
         """Restores :meth:`checkpoint_state` (into a buffer built with the same arguments)."""
-        if state["rb"]["_storage"].get("initialized", False):  # an empty lazy storage has no shape yet
+        if buffer_state_holds_data(state["rb"]):  # an empty lazy storage has no shape yet
             self.load_state_dict(state["rb"])
         self._partial = dict(state["partial"])
         self.episodes_seen = int(state["episodes_seen"])
@@ -136,7 +138,7 @@ class SuccessBuffer(TensorDictReplayBuffer):
         if self.failures is not None and failures is not None:
             if isinstance(failures, TensorDictBase):  # the episodes alone, in slot order: no ring cursor
                 self.failures.extend(failures)
-            elif failures["_storage"].get("initialized", False):  # the ring with its cursor
+            elif buffer_state_holds_data(failures):  # the ring with its cursor
                 self.failures.load_state_dict(failures)
 
     def episodes(self, with_failures: bool = False) -> TensorDictBase:

@@ -8,6 +8,7 @@ import mujoco
 import torch
 from torchrl.envs import EnvBase
 
+from vacerl_rl._gym_private import elapsed_steps, set_elapsed_steps, time_limits
 from vacerl_rl._torchrl_private import gym_env
 
 __all__ = ["GoalSpace", "fetch_goal_space", "fetch_env_state", "load_fetch_env_state"]
@@ -68,12 +69,7 @@ _SIM_FIELDS = ("qpos", "qvel", "act", "ctrl", "mocap_pos", "mocap_quat", "qacc_w
 
 
 def _time_limits(env: EnvBase) -> list:
-    out, g = [], gym_env(env)
-    while g is not None:
-        if hasattr(g, "_elapsed_steps"):
-            out.append(g)
-        g = getattr(g, "env", None)
-    return out
+    return time_limits(gym_env(env))
 
 
 def fetch_env_state(env: EnvBase) -> dict:
@@ -83,7 +79,7 @@ def fetch_env_state(env: EnvBase) -> dict:
     u = gym_env(env).unwrapped
     return {"sim": {k: getattr(u.data, k).copy() for k in _SIM_FIELDS}, "time": float(u.data.time),
             "goal": u.goal.copy(), "np_random": u.np_random.bit_generator.state,
-            "elapsed": [w._elapsed_steps for w in _time_limits(env)]}
+            "elapsed": [elapsed_steps(w) for w in _time_limits(env)]}
 
 
 def load_fetch_env_state(env: EnvBase, state: dict) -> None:
@@ -96,4 +92,4 @@ def load_fetch_env_state(env: EnvBase, state: dict) -> None:
     u.goal = state["goal"].copy()
     u.np_random.bit_generator.state = state["np_random"]
     for w, n in zip(_time_limits(env), state["elapsed"]):
-        w._elapsed_steps = n
+        set_elapsed_steps(w, n)

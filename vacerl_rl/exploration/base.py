@@ -61,7 +61,7 @@ class ScheduleConfig:
     """
 
     head_frames: int = 2000
-    rebuild_every: int = 2000
+    rebuild_every: int = 4000
     buffer_capacity: int = 500
     failure_capacity: int = 100
     failures_per_success: Optional[int] = None

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 import torch
 from tensordict import TensorDictBase
-from torchrl.envs.transforms.utils import _get_reset
 
+from vacerl_rl._torchrl_private import reset_mask
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.steps import NodeIndex
 from vacerl_rl.transforms._base import IntrinsicRewardTransform, count_visits, occurrence_rank
@@ -238,7 +238,7 @@ class CausalRewardTransform(IntrinsicRewardTransform):
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         if self.paid.numel():  # torchrl's reading of the reset mask: all envs when "_reset" is absent
-            self.paid[_get_reset("_reset", tensordict).reshape(-1)] = False
+            self.paid[reset_mask(tensordict).reshape(-1)] = False
         return tensordict_reset
 
     # ------------------------------------------------------------------ state

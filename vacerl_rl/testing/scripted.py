@@ -178,6 +178,7 @@ def scripted_episodes(task: str, seeds: list[int], detour: int = 0):
     """
     import torch
 
+    from vacerl_rl._torchrl_private import gym_env
     from vacerl_rl.envs.registry import make_env
 
     rollouts = []
@@ -190,7 +191,7 @@ def scripted_episodes(task: str, seeds: list[int], detour: int = 0):
         if wander:  # left, right, forward: nothing is picked up, dropped or opened
             parts.append(_play(env, td, iter(wander).__next__, len(wander)))
             td = parts[-1][-1]["next"]
-        unwrapped = env.base_env._env.unwrapped
+        unwrapped = gym_env(env).unwrapped
         plan = solve_key_corridor(unwrapped) if task == "MG-1" else solve_blocked_rooms(unwrapped)
         parts.append(_play(env, td, iter(plan).__next__, len(plan)))
         if not bool(parts[-1][-1]["next", "success"]):
@@ -265,7 +266,7 @@ def with_failures(successes, failures):
     :class:`~vacerl_rl.causal.CausalDiscovery` that reads failed episodes.
 
     Examples:
-        >>> from vacerl_rl.causal import synthetic_episodes
+        >>> from vacerl_rl.testing import synthetic_episodes
         >>> s = synthetic_episodes([[(1, 0)]], (3, 2), 2, seed=0)
         >>> f = synthetic_episodes([[(1, 0)]], (3, 2), 0, n_failures=3, noise_per_episode=(9, 9), seed=1)
         >>> out = with_failures(s, f)
