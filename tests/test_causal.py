@@ -15,8 +15,8 @@ from vacerl_rl.causal import (
     greedy_group,
     match,
     step_vectors,
-    synthetic_episodes,
 )
+from vacerl_rl.testing import synthetic_episodes
 
 A, B, C, G = (1, 0), (5, 1), (9, 2), (15, 3)
 TINY = dict(T=1, F_s=5, Q_s=5, tf_epochs=1)
