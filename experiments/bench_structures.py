@@ -8,7 +8,7 @@
 
 Each set has 40 successful episodes and 40 failed ones (a causal step missing, or the causal steps
 out of order, and no goal step), every episode padded with 3-8 of 30 kinds of irrelevant steps
-(``vacerl_rl.causal.synthetic_episodes``). Per structure and score it prints, over the seeds: in how
+(``vacerl_rl.testing.synthetic_episodes``). Per structure and score it prints, over the seeds: in how
 many seeds every causal step is a node (M = causal steps + 3, the root included), the share of
 causal steps that are nodes, the share of true edges learned among those whose ends are both nodes,
 spurious edges per graph, in how many seeds a non-causal node (the distractor, where there is one)
@@ -131,10 +131,10 @@ def one_round(st: Structure, score: str, seed: int, ranking_only: bool, contrast
             lab.setdefault(node[s], f"C{k}")
         if st.distractor and node[st.distractor] > 0:
             lab.setdefault(node[st.distractor], "distractor")
-        steps, mask = cd._step_vectors(eps)
+        steps, mask = cd.step_vectors(eps)
         succ = eps["success"][:, 0]
-        p_s = cd._support(graph.steps, steps[succ], mask[succ])
-        p_f = cd._support(graph.steps, steps[~succ], mask[~succ])
+        p_s = cd.support(graph.steps, steps[succ], mask[succ])
+        p_f = cd.support(graph.steps, steps[~succ], mask[~succ])
         log.info("seed %d: %s; edges %s; root parents %s; tree %s", seed, ", ".join(
             f"{lab.get(k, f'x{k}')} support {float(p_s[k]):.2f} / failures {float(p_f[k]):.2f} depth {int(depth[k])}"
             for k in range(1, graph.num_nodes)),

@@ -37,7 +37,7 @@ def main() -> None:
     eps, M = late_buffer(args.case, args.buffer_cache)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode="obs_cos"), 6, seed=0)
     cfg = cd.cfg
-    all_steps, all_mask = cd._step_vectors(eps)
+    all_steps, all_mask = cd.step_vectors(eps)
     succ = eps["success"][:, 0].bool()
     steps, mask = all_steps[succ], all_mask[succ]
     lengths = mask.sum(-1)
@@ -52,7 +52,7 @@ def main() -> None:
 
     def nodes_after(epoch: int, loss: float) -> None:
         scores = attention_scores(tf, steps, lengths, source=cfg.attention_source, length_buckets=True)
-        node_steps, _, _ = cd._nodes(steps, lengths, scores, *failures, {})
+        node_steps, _, _ = cd.phase1.select_nodes(steps, lengths, scores, *failures, {})
         node_sets.append([tuple(r.tolist()) for r in node_steps])
         log.info("epoch %d loss %.5f %.1fs", epoch, loss, time.perf_counter() - t0[0])
         t0[0] = time.perf_counter()

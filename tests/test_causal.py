@@ -16,6 +16,8 @@ from vacerl_rl.causal import (
     match,
     step_vectors,
 )
+from vacerl_rl.causal.scm import failure_samples, failure_weight
+from vacerl_rl.causal.tree import explained_away, precedence
 from vacerl_rl.testing import synthetic_episodes
 
 A, B, C, G = (1, 0), (5, 1), (9, 2), (15, 3)
@@ -399,11 +401,12 @@ def test_failures_add_one_root_sample_each_weighted_like_the_successes():
                              n_failures=4, seed=0)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=3, scm_failures=True, **TINY), n_actions=3)
     succ = eps["success"][:, 0]
-    steps, mask = cd._step_vectors(eps)
+    steps, mask = cd.step_vectors(eps)
     node = torch.full(mask[succ].shape, -1, dtype=torch.long)
     node[mask[succ]] = match(steps[succ][mask[succ]], steps[0, [2, 0, 1]], "exact", 0.9, 3)
-    all_steps, all_node, targets = cd._with_failures(steps[succ], node, steps[~succ], mask[~succ], steps[0, [2, 0, 1]])
-    s = build_samples(all_steps, all_node, 3, weight=cd._failure_weight(2, 4), targets=targets)
+    all_steps, all_node, targets = failure_samples(steps[succ], node, steps[~succ], mask[~succ], steps[0, [2, 0, 1]],
+                                                   "exact", 0.9, 3)
+    s = build_samples(all_steps, all_node, 3, weight=failure_weight(2, 4), targets=targets)
     root = s.target_node == 0
     goal = (s.vectors[s.target_id] != 0).any(-1)
     # the successes' goal samples count 2 in all, the failures' "no goal" samples 2 in all (4 x 0.5)
@@ -423,7 +426,7 @@ def test_failures_in_phase2_keep_the_stage_deterministic():
 
 def test_precedence_counts_first_occurrences():
     node = torch.tensor([[1, 2, 0, -1], [2, 1, 0, -1], [1, 2, 1, 0]])
-    prec = CausalDiscovery._precedence(node, 3)
+    prec = precedence(node, 3)
     # [i, j]: share of the episodes holding both in which j first occurs before i first does
     assert prec[0].tolist() == [0.0, 1.0, 1.0]
     assert prec[1, 2].item() == pytest.approx(1 / 3) and prec[2, 1].item() == pytest.approx(2 / 3)
@@ -446,10 +449,10 @@ def _one_hot_episodes(steps: list, successes: int | None = None) -> TensorDict:
 
 
 def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
-    import vacerl_rl.causal.discovery as discovery
+    import vacerl_rl.causal.scm as scm
 
     # every learned pair an edge, so only Phase 3's rules decide
-    monkeypatch.setattr(discovery, "edges_from_eta", lambda eta, phi: ~torch.eye(eta.shape[0], dtype=torch.bool))
+    monkeypatch.setattr(scm, "edges_from_eta", lambda eta, phi: ~torch.eye(eta.shape[0], dtype=torch.bool))
     X, Y = (7, 1), (8, 2)
     steps = [[A, X, G]] * 6 + [[X, Y]] * 6  # X in every episode: contrast 0; A only in successes
     eps = _one_hot_episodes(steps, successes=6)
@@ -475,24 +478,24 @@ def test_a_root_parent_that_successes_lack_beside_a_necessary_one_is_explained_a
     adjacency[0, 1:] = True  # nodes 1, 2, 3 all parents of the root
     # node 1 in every success; node 2 in three of four, node 3 in the fourth only
     node = torch.tensor([[1, 2, 0], [1, 2, 0], [2, 1, 0], [1, 3, 0]])
-    drop = CausalDiscovery._explained_away(adjacency, node, 0.0)
+    drop = explained_away(adjacency, node, 0.0)
     # node 3 substitutes for node 2 (in the success lacking it, in none holding it), so both stay
     assert drop.tolist() == [False, False, False, False]
     node_d = torch.tensor([[1, 2, 0], [1, 2, 0], [2, 1, 0], [1, 0, -1]])  # the fourth success holds 1 only
     adjacency[0, 3] = False
-    assert CausalDiscovery._explained_away(adjacency, node_d, 0.0).tolist() == [False, False, True, False]
+    assert explained_away(adjacency, node_d, 0.0).tolist() == [False, False, True, False]
     # a parent in at least 1 - tol of the successes counts as necessary itself
-    assert CausalDiscovery._explained_away(adjacency, node_d, 0.3).tolist() == [False, False, False, False]
+    assert explained_away(adjacency, node_d, 0.3).tolist() == [False, False, False, False]
     # no necessary parent (two alternative routes): the rule does nothing
     routes = torch.tensor([[1, 0], [1, 0], [2, 0], [2, 0]])
     adjacency[0, 3] = True
-    assert not CausalDiscovery._explained_away(adjacency, routes, 0.0).any()
+    assert not explained_away(adjacency, routes, 0.0).any()
 
 
 def test_the_stage_drops_an_explained_root_edge_and_keeps_the_node_through_its_cause(monkeypatch):
-    import vacerl_rl.causal.discovery as discovery
+    import vacerl_rl.causal.scm as scm
 
-    monkeypatch.setattr(discovery, "edges_from_eta", lambda eta, phi: ~torch.eye(eta.shape[0], dtype=torch.bool))
+    monkeypatch.setattr(scm, "edges_from_eta", lambda eta, phi: ~torch.eye(eta.shape[0], dtype=torch.bool))
     X = (7, 1)
     steps = [[X, A, G]] * 6 + [[A, G]] * 2  # A in every success, X in six of eight
     eps = _one_hot_episodes(steps)
@@ -526,3 +529,18 @@ def test_scm_never_samples_a_pair_outside_allowed():
     assert float(learner.eta[2, 1]) == -10.0  # never updated
     assert learner._sample_graphs(200)[:, 2, 1].sum() == 0
     assert learner._sample_graphs(200)[:, 2, 0].sum() > 0  # the allowed pairs still are
+
+
+def test_a_registered_score_ranks_the_candidates(monkeypatch):
+    """A new Phase 1 score is one function: registered, it is a valid causal.score and ranks the candidates."""
+    from vacerl_rl.causal import phase1
+
+    monkeypatch.setitem(phase1.SCORES, "rarest", (lambda x: -x.support(), False))
+    eps = _chain(20, seed=0)
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=3, score="rarest", **TINY), n_actions=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = cd(eps)
+    assert out.get_non_tensor(("causal", "info"))["score"] == "rarest"
+    support = cd.support(cd.graph.steps[1:], *cd.step_vectors(eps))
+    assert bool((support < 1.0).all())  # the rarest steps, not the chain's (in every episode), became nodes

@@ -31,12 +31,85 @@ from functools import cached_property
 import torch
 from torch import nn
 
-__all__ = ["SCMSamples", "build_samples", "SlotMLP", "SCMLearner", "edges_from_eta", "EMPTY_PARENTS"]
+from vacerl_rl._checks import check, check_choice
+from vacerl_rl.causal.steps import match
+
+__all__ = ["Phase2Config", "SCMSamples", "build_samples", "SlotMLP", "SCMLearner", "edges_from_eta", "EMPTY_PARENTS",
+           "failure_samples", "failure_weight", "learn_structure"]
 
 #: what f_δ predicts for a sample none of whose parents is visible (see :class:`SCMLearner`)
 EMPTY_PARENTS = ("marginal", "learned")
 
 log = logging.getLogger(__name__)
+
+
+@dataclass
+class Phase2Config:
+    """Phase 2's settings (part of the ``causal`` schema; the paper's Table A.1 schedule).
+
+    Attributes:
+        phi_causal: edge threshold of Eq. 4.
+        lr_delta: Adam learning rate of the functional model.
+        lr_eta: β of the structural update.
+        T: alternations; F_s / Q_s: functional / structural steps per alternation.
+        H: graphs per structural step.
+        sparsity: λ of the sparsity term.
+        scm_hidden: width of the functional MLP.
+        scm_batch: samples per functional step.
+        scm_struct_batch: samples per structural step (each evaluated under H graphs).
+        early_stop_tol: end the schedule when an alternation moves no σ(η) by more (0: never).
+        scm_failures: Phase 2 also learns from the failed episodes: each adds one sample whose
+            target is the root and whose target vector is zero ("no goal step"), with the
+            latest earlier step of every node in its slots (docs/design.md, "Phase 2"). A step as
+            common before a failure's end as it is before a goal step then predicts neither, and its
+            edge to the goal loses the structural update. The failures' samples weigh as much
+            in all as the successes' goal samples. Without failed episodes the flag does nothing.
+        rules_in_phase2: Phase 2 samples only the edges that ``support_order_tol`` and
+            ``min_precedence`` allow, so the functional model never learns from a pair that Phase
+            3 would reject (two siblings seen in either order) and must explain each node by the
+            causes it may keep (docs/design.md, "Phase 2").
+        empty_parents: Phase 2's prediction for a sample none of whose sampled parents is
+            visible: ``"marginal"`` (the mean target vector of all samples) or ``"learned"``
+            (the functional model's output for an empty input, which then identifies the nodes
+            that most often have none and starves their true causes of likelihood; see
+            :class:`SCMLearner` and docs/design.md, "Phase 2").
+    """
+
+    phi_causal: float = 0.7
+    lr_delta: float = 5e-3
+    lr_eta: float = 5e-3
+    T: int = 10
+    F_s: int = 600
+    Q_s: int = 600
+    H: int = 20
+    sparsity: float = 0.05
+    scm_hidden: int = 128
+    scm_batch: int = 256
+    scm_struct_batch: int = 64
+    early_stop_tol: float = 0.0
+    scm_failures: bool = False
+    rules_in_phase2: bool = False
+    empty_parents: str = "marginal"
+
+    def __post_init__(self) -> None:
+        self.check_phase2()
+
+    def check_phase2(self) -> None:
+        """Raises a ``ValueError`` naming the first out-of-range field."""
+        check_choice("causal.empty_parents", self.empty_parents, EMPTY_PARENTS)
+        check("causal.phi_causal", self.phi_causal, 0.0 < self.phi_causal <= 1.0,
+              "a number in (0, 1] (1: no edge passes)")
+        for name in ("T", "H", "scm_hidden", "scm_batch", "scm_struct_batch"):
+            v = getattr(self, name)
+            check(f"causal.{name}", v, int(v) >= 1, "an integer >= 1")
+        for name in ("F_s", "Q_s"):
+            v = getattr(self, name)
+            check(f"causal.{name}", v, int(v) >= 0, "an integer >= 0")
+        for name in ("lr_delta", "lr_eta"):
+            v = getattr(self, name)
+            check(f"causal.{name}", v, v > 0, "a number > 0")
+        check("causal.sparsity", self.sparsity, self.sparsity >= 0, "a number >= 0")
+        check("causal.early_stop_tol", self.early_stop_tol, self.early_stop_tol >= 0, "a number >= 0")
 
 
 @dataclass
@@ -317,3 +390,54 @@ class SCMLearner:
                          t + 1, moved, early_stop_tol)
                 break
         return info
+
+
+def failure_samples(steps: torch.Tensor, node: torch.Tensor, fail_steps: torch.Tensor, fail_mask: torch.Tensor,
+                    node_steps: torch.Tensor, mode: str, phi_sim: float, n_actions: int | None):
+    """Successes and failures as one padded set for :func:`build_samples`: each failed episode
+    gets, after its last step, a zero step vector mapped to the root, the only target a failure
+    contributes (its other steps fill the slots); returns ``(steps, node, targets)``."""
+    fs, fm = fail_steps, fail_mask
+    F, Lf = fm.shape
+    f_len = fm.sum(-1)
+    f_node = torch.full((F, Lf + 1), -1, dtype=torch.long)
+    f_node[:, :Lf][fm] = match(fs[fm], node_steps, mode, phi_sim, n_actions)
+    f_node[torch.arange(F), f_len] = 0
+    f_steps = torch.cat([fs * fm[..., None], fs.new_zeros(F, 1, fs.shape[-1])], dim=1)
+    E, L, D = steps.shape
+    W = max(L, Lf + 1)
+    all_steps = steps.new_zeros(E + F, W, D)
+    all_node = torch.full((E + F, W), -1, dtype=torch.long)
+    all_steps[:E, :L], all_node[:E, :L] = steps, node
+    all_steps[E:, : Lf + 1], all_node[E:, : Lf + 1] = f_steps, f_node
+    targets = torch.zeros(E + F, W, dtype=torch.bool)
+    targets[:E] = True
+    targets[E + torch.arange(F), f_len] = True
+    return all_steps, all_node, targets
+
+
+def failure_weight(n_success: int, n_failure: int) -> torch.Tensor:
+    """Per-episode weights: the failures weigh as much in all as the successes."""
+    w = torch.ones(n_success + n_failure)
+    w[n_success:] = n_success / n_failure
+    return w
+
+
+def learn_structure(cfg: Phase2Config, steps: torch.Tensor, node: torch.Tensor, node_steps: torch.Tensor,
+                    fail_steps: torch.Tensor, fail_mask: torch.Tensor, mode: str, phi_sim: float,
+                    n_actions: int | None, generator: torch.Generator, allowed: torch.Tensor | None = None):
+    """Phase 2 on the successes' nodes ``node [E, L]`` (and the failures with ``scm_failures``):
+    returns ``(eta, adjacency, info)``, ``adjacency`` by Eq. 4."""
+    K, Dm = node_steps.shape[0], steps.shape[-1]
+    if cfg.scm_failures and fail_steps.shape[0] > 0:
+        all_steps, all_node, targets = failure_samples(steps, node, fail_steps, fail_mask, node_steps, mode, phi_sim,
+                                                       n_actions)
+        samples = build_samples(all_steps, all_node, K, weight=failure_weight(steps.shape[0], fail_steps.shape[0]),
+                                targets=targets)
+    else:
+        samples = build_samples(steps, node, K)
+    learner = SCMLearner(K, Dm, cfg.lr_delta, cfg.lr_eta, cfg.H, cfg.sparsity, cfg.scm_hidden, cfg.scm_batch,
+                         cfg.scm_struct_batch, generator=generator, allowed=allowed, empty_parents=cfg.empty_parents)
+    fit = learner.fit(samples, cfg.T, cfg.F_s, cfg.Q_s, cfg.early_stop_tol)
+    info = {"scm_samples": len(samples), "scm_raw_samples": int(samples.count.sum()), **fit}
+    return learner.eta.clone(), edges_from_eta(learner.eta, cfg.phi_causal), info

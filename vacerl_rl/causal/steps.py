@@ -11,13 +11,15 @@ transform reuses through the graph. Three similarity modes:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable, Optional
+from dataclasses import dataclass, field
+from typing import Callable, List, Optional
 
 import numpy as np
 import torch
 
-__all__ = ["StepEncoder", "step_vectors", "step_observation", "obs_projection", "similarity_matrix", "NodeIndex",
+from vacerl_rl._checks import check, check_choice
+
+__all__ = ["StepsConfig", "StepEncoder", "step_vectors", "step_observation", "obs_projection", "similarity_matrix", "NodeIndex",
            "match", "greedy_group", "SIM_MODES", "STEP_INPUTS", "WHITEN_MIN_STD"]
 
 SIM_MODES = ("exact", "obs_cos", "step_cos")
@@ -25,6 +27,61 @@ SIM_MODES = ("exact", "obs_cos", "step_cos")
 STEP_INPUTS = ("observation", "delta")
 #: the smallest std a whitened dimension is divided by (a constant dimension stays near 0)
 WHITEN_MIN_STD = 1e-3
+
+
+@dataclass
+class StepsConfig:
+    """How the discovery stage makes and compares steps (part of the ``causal`` schema).
+
+    Attributes:
+        phi_sim: cosine threshold of ``is_sim``.
+        mode: ``"exact" | "obs_cos" | "step_cos"`` (see above); ``None``: the task's
+            (:attr:`vacerl_rl.envs.TaskSpec.step_match`) when ``vacerl-train`` builds the stage,
+            ``exact`` for a stage built directly.
+        encode_above: observations with more values than this (MiniHack pixels) are encoded by a
+            fixed random projection to ``encode_dim`` values (docs/design.md, "Steps"); the graph
+            carries the encoding so the transforms match raw observations.
+        encode_dim: size of that encoding.
+        whiten: standardise every dimension of the step vectors by the round's mean and std over
+            the real steps before ``is_sim`` (docs/design.md, "Steps"); ``None``: on for
+            ``step_cos``, off otherwise. Raw Fetch steps share a large offset (positions near 1 m
+            that differ by centimetres), so their raw cosines all exceed 0.9 and every step falls
+            into the goal step's group. The graph carries the statistics; its ``obs`` and
+            ``actions`` stay raw.
+        action_names: labels of the discrete actions, for the graph drawings.
+        step_input: the observation part of a step ``(o_t, a_t)``: ``"observation"`` (``o_t``, the
+            paper's) or ``"delta"`` (``o_{t+1} - o_t``, what the action changed; the episodes then
+            need ``("next", "observation")``). The same act seen from different places (a key
+            picked up in any cell of an egocentric view) has one delta but many views
+            (docs/design.md, "Steps"). The graph records the choice, so the transforms build the
+            same vectors; its ``obs`` holds the view ``o_t`` of each node's first occurrence.
+    """
+
+    phi_sim: float = 0.9
+    mode: Optional[str] = None
+    encode_above: int = 1024
+    encode_dim: int = 128
+    whiten: Optional[bool] = None
+    action_names: List[str] = field(default_factory=list)
+    step_input: str = "observation"
+
+    def __post_init__(self) -> None:
+        self.check_steps()
+
+    def check_steps(self) -> None:
+        """Raises a ``ValueError`` naming the first out-of-range field."""
+        check_choice("causal.step_input", self.step_input, STEP_INPUTS)
+        check("causal.phi_sim", self.phi_sim, 0.0 < self.phi_sim < 1.0, "a number in (0, 1)")
+        if self.mode is not None:
+            check_choice("causal.mode", self.mode, SIM_MODES)
+        for name in ("encode_above", "encode_dim"):
+            v = getattr(self, name)
+            check(f"causal.{name}", v, int(v) >= 1, "an integer >= 1")
+
+    @property
+    def whitens(self) -> bool:
+        """Whether the step vectors are whitened (``whiten``, or ``step_cos`` when it is ``None``)."""
+        return bool(self.whiten or (self.whiten is None and self.mode == "step_cos"))
 
 
 _PROJ_CACHE: dict[tuple[int, int, int], torch.Tensor] = {}

@@ -1,10 +1,122 @@
-"""Phase 3: the causal tree rooted at the goal step (docs/design.md, "Phase 3")."""
+"""Phase 3: the causal tree rooted at the goal step (docs/design.md, "Phase 3").
+
+The tree grows breadth-first from the root over the edges Phase 2 learned (:func:`causal_tree`).
+Before it grows, rules select the edges it may use, each a function of the round's evidence
+(:class:`TreeEvidence`): :func:`allowed_edges` (``support_order_tol``, ``min_precedence``: which
+node may cause which) and the rules on the root's parents in :data:`ROOT_EDGE_RULES`
+(``min_contrast`` / ``min_contrast_z``, ``explain_away``), applied in order, each dropping edges
+into the root and counting them.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable, Optional
+
 import torch
 
-__all__ = ["causal_tree", "reduce_edges"]
+from vacerl_rl._checks import check
+
+__all__ = ["Phase3Config", "TreeEvidence", "ROOT_EDGE_RULES", "SUBSTITUTE_MARGIN", "causal_tree", "reduce_edges",
+           "precedence", "allowed_edges", "low_contrast_parents", "explained_away", "prune_root_edges"]
+
+#: how much more often a substitute parent of the root is in the successes lacking a parent than
+#: in those holding it (``causal.explain_away``)
+SUBSTITUTE_MARGIN = 0.5
+
+
+@dataclass
+class Phase3Config:
+    """Phase 3's settings: the rules that select the edges the causal tree grows on (part of the
+    ``causal`` schema).
+
+    Attributes:
+        attention_order: keep edges cause → effect with ``a_s(cause) >= a_s(effect)`` (the
+            paper's order; edges into the root always).
+        reduce_shortcuts: drop an edge when its cause still reaches its effect through other
+            edges (:func:`reduce_edges`) before growing the tree, so a node's depth follows its
+            longest chain of causes, not a shortcut edge to the goal.
+        min_contrast: a node is a direct cause of the goal only if its contrast (the share of
+            successful episodes holding a similar step minus the share of failed ones) exceeds
+            this; its edge into the root is dropped otherwise (from the graph's adjacency too),
+            and it may still reach the root through other nodes (``None``: no such rule; without
+            failed episodes the rule does nothing). A step that failures hold as often as successes
+            is no evidence of a cause of the goal. Logged per round as ``low_contrast_root_edges``.
+        min_contrast_z: the same rule on the contrast over its standard error (two binomial
+            shares): an edge into the root needs a contrast above ``min_contrast_z`` standard
+            errors (``None``: no such rule); both rules apply when both are set.
+        support_order_tol: keep an edge cause → effect only if the cause's support (the share of
+            successful episodes holding a similar step) is at least the effect's minus this (edges
+            into the root are always kept); ``None``: no such rule. A rare step cannot be the cause
+            of a step every success holds. Support, not contrast: a chain's early steps are common
+            in failures that got part of the way, so their contrast is lower than their effects'.
+        min_precedence: keep an edge cause → effect only if, among the successful episodes holding
+            both, the cause first occurs before the effect first does in at least this share of
+            them (edges into the root are always kept); ``None``: no such rule. A cause precedes
+            its effect; two steps in either order (siblings of a fork, a step at a random place)
+            are not cause and effect.
+        explain_away: where one of the root's parents is in at least ``1 - explain_away`` of the
+            successful episodes (a necessary cause), an edge into the root from a parent below
+            that share is dropped (from the graph's adjacency too) unless another parent of the
+            root substitutes for it: it is in the successes lacking the parent more often than in
+            those holding it, by at least :data:`SUBSTITUTE_MARGIN` (alternative routes). The
+            successes that lack such a parent reached the goal through the same causes as those
+            that hold it, so it explains nothing of the goal (docs/design.md, "Phase 3"); it may
+            still reach the root through other nodes. ``None``: no such rule. Logged per round
+            as ``explained_root_edges``.
+    """
+
+    attention_order: bool = False
+    reduce_shortcuts: bool = True
+    min_contrast: Optional[float] = 0.0
+    min_contrast_z: Optional[float] = None
+    support_order_tol: Optional[float] = 0.1
+    min_precedence: Optional[float] = 0.9
+    explain_away: Optional[float] = 0.0
+
+    def __post_init__(self) -> None:
+        self.check_phase3()
+
+    def check_phase3(self) -> None:
+        """Raises a ``ValueError`` naming the first out-of-range field."""
+        if self.min_contrast is not None:
+            check("causal.min_contrast", self.min_contrast, -1.0 <= self.min_contrast < 1.0,
+                  "a number in [-1, 1) or null (no rule)")
+        for name in ("min_contrast_z", "support_order_tol"):
+            v = getattr(self, name)
+            if v is not None:
+                check(f"causal.{name}", v, v >= 0, "a number >= 0 or null (no rule)")
+        if self.explain_away is not None:
+            check("causal.explain_away", self.explain_away, 0.0 <= self.explain_away < 1.0,
+                  "a number in [0, 1) or null (no rule)")
+        if self.min_precedence is not None:
+            check("causal.min_precedence", self.min_precedence, 0.0 <= self.min_precedence <= 1.0,
+                  "a number in [0, 1] or null (no rule)")
+
+    @property
+    def reads_support(self) -> bool:
+        """Whether a rule reads the nodes' support among the successes."""
+        return self.support_order_tol is not None or self.min_contrast is not None or self.min_contrast_z is not None
+
+
+@dataclass
+class TreeEvidence:
+    """What the rules read of a round.
+
+    Attributes:
+        node: ``[E, L]`` each successful episode's node per step (-1: none).
+        support: ``[K]`` each node's support among the successes (``None`` when no rule reads it).
+        failure_support: ``[K]`` its support among the failures (``None``: no failed episodes or no
+            rule reads it).
+        n_success: the successful episodes behind ``support``.
+        n_failure: the failed episodes behind ``failure_support``.
+    """
+
+    node: torch.Tensor
+    support: Optional[torch.Tensor] = None
+    failure_support: Optional[torch.Tensor] = None
+    n_success: int = 0
+    n_failure: int = 0
 
 
 def reduce_edges(adjacency: torch.Tensor) -> torch.Tensor:
@@ -89,3 +201,104 @@ def causal_tree(adjacency: torch.Tensor, scores: torch.Tensor, root: int = 0,
         depth[nxt] = d
         frontier = nxt
     return depth
+
+
+def precedence(node: torch.Tensor, K: int) -> torch.Tensor:
+    """``[K, K]``: entry ``[i, j]`` is the share of the episodes holding nodes i and j in which j
+    first occurs before i first does (0 where they never occur together), from ``node [E, L]``.
+
+    Examples:
+        >>> precedence(torch.tensor([[1, 2, 0], [1, 2, 0], [2, 1, 0]]), 3)[2, 1].item()
+        0.6666666865348816
+    """
+    E, L = node.shape
+    pos = torch.arange(L).expand(E, L)
+    first = torch.full((E, K), L, dtype=torch.long)
+    mapped = node >= 0
+    first.scatter_reduce_(1, node.clamp_min(0), torch.where(mapped, pos, L), "amin")
+    held = first < L
+    pair = held[:, :, None] & held[:, None, :]  # [E, i, j]: the episode holds both
+    both = pair.sum(0)
+    before = ((first[:, None, :] < first[:, :, None]) & pair).sum(0)
+    return torch.where(both > 0, before.float() / both.clamp_min(1), torch.zeros(K, K))
+
+
+def allowed_edges(cfg: Phase3Config, evidence: TreeEvidence, K: int) -> torch.Tensor:
+    """``[K, K]`` bool (``[i, j]``: j may cause i) by ``support_order_tol`` and ``min_precedence``;
+    edges into the root always."""
+    allowed = torch.ones(K, K, dtype=torch.bool)
+    if cfg.support_order_tol is not None:
+        p_s = evidence.support
+        allowed &= p_s[None, :] >= p_s[:, None] - cfg.support_order_tol
+    if cfg.min_precedence is not None:
+        allowed &= precedence(evidence.node, K) >= cfg.min_precedence
+    allowed[0] = True
+    return allowed
+
+
+def low_contrast_parents(cfg: Phase3Config, adjacency: torch.Tensor, evidence: TreeEvidence) -> torch.Tensor | None:
+    """``[K]`` bool: the nodes whose contrast ``min_contrast`` / ``min_contrast_z`` rejects as
+    direct causes of the goal (``None``: neither rule set, or no failed episodes)."""
+    if (cfg.min_contrast is None and cfg.min_contrast_z is None) or evidence.failure_support is None:
+        return None
+    p_s, p_f = evidence.support, evidence.failure_support
+    contrast = p_s - p_f
+    low = torch.zeros(p_s.shape[0], dtype=torch.bool)
+    if cfg.min_contrast is not None:
+        low |= contrast <= cfg.min_contrast
+    if cfg.min_contrast_z is not None:
+        se = (p_s * (1 - p_s) / evidence.n_success + p_f * (1 - p_f) / evidence.n_failure).sqrt()
+        low |= (contrast <= 0) | (contrast <= cfg.min_contrast_z * se)
+    low[0] = False
+    return low
+
+
+def explained_away(adjacency: torch.Tensor, node: torch.Tensor, tol: float) -> torch.Tensor:
+    """``[K]`` bool: the parents of the root whose edge ``causal.explain_away`` drops, from
+    ``node`` ``[E, L]`` (each successful episode's node per step).
+
+    Examples:
+        >>> adjacency = torch.zeros(3, 3, dtype=torch.bool); adjacency[0, 1:] = True
+        >>> explained_away(adjacency, torch.tensor([[1, 2, 0], [1, -1, 0]]), 0.0).tolist()  # node 2: not needed
+        [False, False, True]
+    """
+    K = adjacency.shape[0]
+    held = torch.zeros(node.shape[0], K + 1)
+    held.scatter_(1, torch.where(node >= 0, node, K), 1.0)
+    held = held[:, :K]  # [E, K]: episode e holds node k
+    n_have = held.sum(0)
+    necessary = held.mean(0) >= 1.0 - tol
+    parent = adjacency[0].clone()
+    parent[0] = False
+    if not (parent & necessary).any():
+        return torch.zeros(K, dtype=torch.bool)
+    # [x, z]: share of the successes lacking x that hold z, minus that of those holding x
+    rate_lack = (1.0 - held).T @ held / (held.shape[0] - n_have).clamp_min(1)[:, None]
+    rate_have = held.T @ held / n_have.clamp_min(1)[:, None]
+    substitute = (rate_lack - rate_have >= SUBSTITUTE_MARGIN) & parent[None, :]
+    substitute.fill_diagonal_(False)
+    return parent & ~necessary & ~substitute.any(1)
+
+
+def _explain_away_rule(cfg: Phase3Config, adjacency: torch.Tensor, evidence: TreeEvidence) -> torch.Tensor | None:
+    return None if cfg.explain_away is None else explained_away(adjacency, evidence.node, cfg.explain_away)
+
+
+#: the rules on the root's parents, in the order they apply: (the ``info`` key that counts the
+#: edges into the root it drops, ``rule(cfg, adjacency, evidence)``: a ``[K]`` bool of the nodes
+#: whose edge into the root goes, or ``None`` where the rule does not apply)
+ROOT_EDGE_RULES: list[tuple[str, Callable[[Phase3Config, torch.Tensor, TreeEvidence], Optional[torch.Tensor]]]] = [
+    ("low_contrast_root_edges", low_contrast_parents),
+    ("explained_root_edges", _explain_away_rule),
+]
+
+
+def prune_root_edges(cfg: Phase3Config, adjacency: torch.Tensor, evidence: TreeEvidence, info: dict) -> torch.Tensor:
+    """Applies :data:`ROOT_EDGE_RULES` in order to ``adjacency`` (in place, and returned), counting
+    in ``info`` the edges into the root each rule drops."""
+    for key, rule in ROOT_EDGE_RULES:
+        drop = rule(cfg, adjacency, evidence)
+        if drop is not None:
+            info[key] = int((adjacency[0] & drop).sum())
+            adjacency[0] &= ~drop
+    return adjacency

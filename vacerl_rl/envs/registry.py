@@ -40,7 +40,7 @@ ACTION_NAMES = {
     "minihack": tuple(f"a{i}" for i in range(16)),
 }
 #: how the discovery stage compares steps on each family's tasks when ``causal.mode`` is unset
-#: (docs/design.md, "Grouping"): FrozenLake's one-hot cells exactly, image and grid views by the
+#: (docs/design.md, "Steps"): FrozenLake's one-hot cells exactly, image and grid views by the
 #: cosine of the observations under the same action, Fetch's continuous steps by the cosine of the
 #: whole step vectors
 STEP_MATCH = {"frozenlake": "exact", "minigrid": "obs_cos", "minihack": "obs_cos", "fetch": "step_cos"}
