@@ -56,3 +56,30 @@ def test_the_readme_names_the_run_directory_as_it_is():
     assert "`checkpoint.pt` once a run is interrupted or `checkpoint.every` is set" in text
     example = re.search(r'summary: \{.*?"seed": (\d+)', text)
     assert example and int(example.group(1)) == TrainConfig().seed  # the example output is the default seed's
+
+
+def test_every_config_field_is_documented():
+    """Every field of every schema ``vacerl-train`` composes has a line under ``Attributes:`` in its
+    class's docstring (or a base class's)."""
+    import dataclasses
+    import inspect
+
+    from vacerl_rl.causal import CausalDiscoveryConfig
+    from vacerl_rl.collectors import CollectorConfig
+    from vacerl_rl.config import ALGOS, CheckpointConfig, EvalConfig, LoggerConfig, TaskConfig, TrainConfig
+    from vacerl_rl.exploration import EXPLORATIONS, ScheduleConfig
+
+    def documented(cls) -> set:
+        names = set()
+        for c in cls.__mro__:
+            doc = inspect.getdoc(c) or ""
+            if "Attributes:" in doc:
+                section = doc.split("Attributes:", 1)[1]
+                names |= set(re.findall(r"^\s*([A-Za-z_][A-Za-z_0-9]*):", section, re.M))
+        return names
+
+    schemas = [TrainConfig, TaskConfig, LoggerConfig, EvalConfig, CheckpointConfig, ScheduleConfig,
+               CausalDiscoveryConfig, CollectorConfig, *ALGOS.values(), *(m.config_class for m in EXPLORATIONS.values())]
+    missing = {cls.__name__: [f.name for f in dataclasses.fields(cls) if f.name not in documented(cls)]
+               for cls in schemas}
+    assert not any(missing.values()), missing

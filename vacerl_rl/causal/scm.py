@@ -51,7 +51,9 @@ class Phase2Config:
         phi_causal: edge threshold of Eq. 4.
         lr_delta: Adam learning rate of the functional model.
         lr_eta: β of the structural update.
-        T: alternations; F_s / Q_s: functional / structural steps per alternation.
+        T: alternations of the two phases.
+        F_s: functional steps per alternation.
+        Q_s: structural steps per alternation.
         H: graphs per structural step.
         sparsity: λ of the sparsity term.
         scm_hidden: width of the functional MLP.

@@ -28,7 +28,11 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class ExplorationConfig:
-    """Base of the ``exploration`` schemas: ``name`` selects the method (``exploration=<name>``)."""
+    """Base of the ``exploration`` schemas.
+
+    Attributes:
+        name: the method (``exploration=<name>``, one of :data:`~vacerl_rl.exploration.EXPLORATIONS`).
+    """
 
     name: str = "none"
 
