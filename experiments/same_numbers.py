@@ -101,12 +101,15 @@ def main() -> None:
     sub = p.add_subparsers(dest="cmd", required=True)
     c = sub.add_parser("capture")
     c.add_argument("out", type=Path)
-    c.add_argument("cases", nargs="*", choices=[*CASES, []], default=list(CASES))
+    c.add_argument("cases", nargs="*", help=f"cases to run (default: all): {', '.join(CASES)}")
     k = sub.add_parser("compare")
     k.add_argument("a", type=Path)
     k.add_argument("b", type=Path)
     args = p.parse_args()
     if args.cmd == "capture":
+        unknown = [c for c in args.cases if c not in CASES]
+        if unknown:
+            p.error(f"unknown case {unknown[0]!r}; valid: {', '.join(CASES)}")
         capture(args.out, args.cases or list(CASES))
     else:
         for name, result in compare(json.loads(args.a.read_text()), json.loads(args.b.read_text())).items():
