@@ -199,7 +199,7 @@ def test_a_contrast_score_without_failures_falls_back_to_support(caplog):
     A, B, G = (1, 0), (5, 1), (15, 3)
     eps = synthetic_episodes([[A], [B]], G, 10, seed=0)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=3, T=1, F_s=5, Q_s=5, tf_epochs=2, score="contrast"), n_actions=4)
-    with caplog.at_level("INFO", logger="vacerl_rl.causal.discovery"):
+    with caplog.at_level("INFO", logger="vacerl_rl.causal"):
         info = cd(eps).get_non_tensor(("causal", "info"))
     assert info["score"] == "support" and any("ranking by support" in m for m in caplog.messages)
     with pytest.raises(ValueError, match="success=False"):
