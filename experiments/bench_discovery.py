@@ -165,10 +165,10 @@ def main() -> None:
     p.add_argument("--tf-epochs", type=int, default=None, help="causal.tf_epochs (default: the config's)")
     p.add_argument("--tf-stop-tol", default=None,
                    help="causal.tf_stop_tol, or none (every epoch); default: the config's")
-    p.add_argument("--tf-attn-dropout", type=float, default=None,
-                   help="causal.tf_attn_dropout (default: the config's)")
-    p.add_argument("--tf-bf16", action="store_const", const=True, default=None,
-                   help="causal.tf_bf16 (default: the config's, off)")
+    p.add_argument("--tf-attn-dropout", default=None,
+                   help="causal.tf_attn_dropout, or none (the Transformer's 0.1); default: the config's, 0")
+    p.add_argument("--tf-bf16", choices=("true", "false"), default=None,
+                   help="causal.tf_bf16 (default: the config's, false)")
     p.add_argument("--buffer-cache", type=Path, default=None,
                    help="--case mg1 | mg2: load the late buffer from this file, or build it and save it there")
     p.add_argument("--scm-steps", type=int, nargs="+", default=None, metavar="HIDDEN",
@@ -194,9 +194,11 @@ def main() -> None:
                  lengths.median(), time.perf_counter() - t0)
     else:
         eps, n_actions, mode, M = buffer(args.case)
-    options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("tf_epochs", args.tf_epochs),
-                                 ("tf_attn_dropout", args.tf_attn_dropout), ("tf_bf16", args.tf_bf16))
-               if v is not None}
+    options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("tf_epochs", args.tf_epochs)) if v is not None}
+    if args.tf_attn_dropout is not None:
+        options["tf_attn_dropout"] = None if args.tf_attn_dropout == "none" else float(args.tf_attn_dropout)
+    if args.tf_bf16 is not None:
+        options["tf_bf16"] = args.tf_bf16 == "true"
     if args.tf_stop_tol is not None:  # unset: the config's
         options["tf_stop_tol"] = None if args.tf_stop_tol.lower() == "none" else float(args.tf_stop_tol)
     cd = CausalDiscovery(CausalDiscoveryConfig(M=M, mode=mode, T=args.T, F_s=600, Q_s=600,

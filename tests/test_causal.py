@@ -299,7 +299,7 @@ def test_bf16_training_runs_the_forward_in_bfloat16_and_keeps_float32_weights_an
     assert seen[:18] == [torch.float32] * 18 and seen[18:] == [torch.bfloat16] * 18  # 3 batches x 6 epochs each
     assert runs[True][-1] < runs[True][0]
     assert all(abs(a - b) <= 0.05 * a for a, b in zip(runs[False], runs[True]))
-    assert CausalDiscoveryConfig().tf_bf16 is False
+    assert CausalDiscoveryConfig().tf_bf16 is False  # opt-in: emulated without bfloat16 instructions
 
 
 def test_attention_dropout_zero_keeps_the_feed_forward_dropout_and_the_eval_output():

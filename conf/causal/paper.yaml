@@ -1,7 +1,8 @@
 # Causal discovery as the paper writes it: crucial steps ranked by the attention score D, the tree's
 # edges in attention order only, no rule that reads failed episodes, depth by the shortest route to the goal,
-# the Transformer trained for every one of tf_epochs, and Phase 2's prediction for a step with no visible
-# parent learned like any other (empty_parents: learned)
+# the Transformer trained for every one of tf_epochs with nn.Transformer's dropout on its attention weights
+# too, and Phase 2's prediction for a step with no visible parent learned like any other
+# (empty_parents: learned)
 defaults:
   - default
   - _self_
@@ -13,4 +14,5 @@ support_order_tol: null
 min_precedence: null
 explain_away: null
 tf_stop_tol: null
+tf_attn_dropout: null
 empty_parents: learned

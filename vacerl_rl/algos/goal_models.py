@@ -127,8 +127,9 @@ class ActorCriticOptimizer:
 
     def __init__(self, loss: LossModule, lr: float) -> None:
         self.loss = loss
-        self.actor = torch.optim.Adam(list(loss.actor_network_params.values(True, True)), lr=lr)
-        self.critic = torch.optim.Adam(list(loss.value_network_params.values(True, True)), lr=lr)
+        # foreach: one kernel per op over all parameters, the same numbers as the per-tensor loop
+        self.actor = torch.optim.Adam(list(loss.actor_network_params.values(True, True)), lr=lr, foreach=True)
+        self.critic = torch.optim.Adam(list(loss.value_network_params.values(True, True)), lr=lr, foreach=True)
 
     def step(self, batch) -> tuple[float, float]:
         """One update; returns ``(loss_actor, loss_value)``."""

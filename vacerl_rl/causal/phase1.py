@@ -47,12 +47,13 @@ class Phase1Config:
         tf_stop_tol: training stops after the first epoch whose mean loss is less than this
             fraction below the previous epoch's, at most ``tf_epochs`` (``None``: every one of
             ``tf_epochs``, the paper's; docs/design.md, "Speed").
-        tf_attn_dropout: dropout on the StepTransformer's attention weights (``None``: its
-            dropout, 0.1, as ``nn.Transformer`` applies it; ``0.0``: training runs the fused
-            attention kernel, docs/design.md, "Speed").
-        tf_bf16: the StepTransformer's training forward passes run under bfloat16 autocast
-            (weights, optimiser, loss and the attention scores stay float32; docs/design.md,
-            "Speed").
+        tf_attn_dropout: dropout on the StepTransformer's attention weights (``0.0``, the default:
+            none, so training runs the fused attention kernel; ``None``: the Transformer's dropout,
+            0.1, as ``nn.Transformer`` applies it and the paper trains; docs/design.md, "Speed").
+        tf_bf16: the StepTransformer's training forward passes run under bfloat16 autocast (weights,
+            optimiser, loss and the attention scores stay float32). Off by default: it pays only on
+            CPUs with bfloat16 matrix instructions and is emulated, and slower, elsewhere
+            (docs/design.md, "Speed").
         attention_source: ``"decoder"`` (cross-attention from the query; the default, see
             docs/design.md) or ``"encoder"`` (last encoder layer, from the last real position).
         warm_start: keep the StepTransformer's weights between rounds (default: re-train, as the
@@ -81,7 +82,7 @@ class Phase1Config:
     tf_length_buckets: bool = True
     tf_max_episodes: Optional[int] = None
     tf_stop_tol: Optional[float] = 0.1
-    tf_attn_dropout: Optional[float] = None
+    tf_attn_dropout: Optional[float] = 0.0
     tf_bf16: bool = False
     attention_source: str = "decoder"
     warm_start: bool = False
