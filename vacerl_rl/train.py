@@ -161,11 +161,11 @@ def main() -> None:
     resume = _resume_arg(sys.argv[1:])
     if resume and "-m" not in sys.argv[1:] and "--multirun" not in sys.argv[1:]:
         if not Path(resume).is_dir():
-            print(f"vacerl-train: resume={resume!r}: no such run directory", file=sys.stderr)
+            log.error("vacerl-train: resume=%r: no such run directory", resume)  # before logging is set up: stderr
             sys.exit(2)
         summary = finished_summary(resume)
         if summary is not None:
-            print(f"vacerl-train: {_finished_notice(resume, summary)}", file=sys.stderr)
+            log.warning("vacerl-train: %s", _finished_notice(resume, summary))
             return
     hydra_main()
 
