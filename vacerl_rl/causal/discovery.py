@@ -71,8 +71,7 @@ class CausalDiscoveryConfig(Phase3Config, Phase2Config, Phase1Config, StepsConfi
     def uses_failures(self) -> bool:
         """Whether any rule reads failed episodes (the contrast scores, ``scm_failures``,
         ``min_contrast``, ``min_contrast_z``)."""
-        return (SCORES[self.score][1] if self.score in SCORES else False) or self.scm_failures or \
-            self.min_contrast is not None or self.min_contrast_z is not None
+        return SCORES[self.score][1] or self.scm_failures or self.reads_contrast
 
     def __post_init__(self) -> None:
         self.check_phase1()
@@ -236,8 +235,7 @@ class CausalDiscovery(TensorDictModuleBase):
         """What Phase 3's rules read (the nodes' support is computed only when a rule reads it)."""
         cfg, (fs, fm) = self.cfg, failures
         p_s = self.support(node_steps, steps, mask) if cfg.reads_support else None
-        contrast_rule = cfg.min_contrast is not None or cfg.min_contrast_z is not None
-        p_f = self.support(node_steps, fs, fm) if contrast_rule and fs.shape[0] > 0 else None
+        p_f = self.support(node_steps, fs, fm) if cfg.reads_contrast and fs.shape[0] > 0 else None
         return TreeEvidence(node, p_s, p_f, int(steps.shape[0]), int(fs.shape[0]))
 
     def _discover(self, episodes, steps, mask, lengths, failures, info, view_rows=None):

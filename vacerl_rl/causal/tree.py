@@ -94,9 +94,15 @@ class Phase3Config:
                   "a number in [0, 1] or null (no rule)")
 
     @property
+    def reads_contrast(self) -> bool:
+        """Whether a rule reads the nodes' contrast against failed episodes (``min_contrast``,
+        ``min_contrast_z``)."""
+        return self.min_contrast is not None or self.min_contrast_z is not None
+
+    @property
     def reads_support(self) -> bool:
         """Whether a rule reads the nodes' support among the successes."""
-        return self.support_order_tol is not None or self.min_contrast is not None or self.min_contrast_z is not None
+        return self.support_order_tol is not None or self.reads_contrast
 
 
 @dataclass
@@ -239,7 +245,7 @@ def allowed_edges(cfg: Phase3Config, evidence: TreeEvidence, K: int) -> torch.Te
 def low_contrast_parents(cfg: Phase3Config, adjacency: torch.Tensor, evidence: TreeEvidence) -> torch.Tensor | None:
     """``[K]`` bool: the nodes whose contrast ``min_contrast`` / ``min_contrast_z`` rejects as
     direct causes of the goal (``None``: neither rule set, or no failed episodes)."""
-    if (cfg.min_contrast is None and cfg.min_contrast_z is None) or evidence.failure_support is None:
+    if not cfg.reads_contrast or evidence.failure_support is None:
         return None
     p_s, p_f = evidence.support, evidence.failure_support
     contrast = p_s - p_f
