@@ -48,7 +48,7 @@ log = logging.getLogger(__name__)
 
 CHECKPOINT = "checkpoint.pt"
 #: the layout of ``checkpoint.pt``; a checkpoint of another layout is refused with a message
-CHECKPOINT_FORMAT = 3
+CHECKPOINT_FORMAT = 4
 #: the columns of ``metrics.csv``
 METRIC_FIELDS = ["frames", "episodes", "eval_return", "eval_success", "fps", "train_success_episodes"]
 #: the columns of ``rounds.csv``

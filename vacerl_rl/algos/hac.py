@@ -6,22 +6,24 @@ is clipped to ``[-H, 0]``, and a transition that reaches its goal or is a subgoa
 ``terminated=True`` (discount 0). No target networks: the reference code reports better results
 without them, so the target is computed with the current parameters, detached, and there is nothing
 for ``SoftUpdate`` to update.
+
+The loss calls its two networks on plain tensors, the modules' own parameters in place (no
+functional copy swapped in per call): one update of a Fetch level costs a fraction of what the
+tensordict path costs (docs/design.md, "Speed").
 """
 
 from __future__ import annotations
 
-from copy import deepcopy
 from dataclasses import dataclass
 
 import torch
-from tensordict import TensorDict, TensorDictBase, TensorDictParams
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey, unravel_key
 from torch import nn
-from torchrl.modules.tensordict_module.actors import ActorCriticWrapper
 from torchrl.objectives.common import LossModule
-from torchrl.objectives.utils import ValueEstimators, distance_loss
-from torchrl.objectives.value import TD0Estimator
+from torchrl.objectives.utils import distance_loss
+from torchrl.objectives.value.functional import td0_return_estimate
 
 __all__ = ["BoundedQValue", "HACLoss"]
 
@@ -92,40 +94,31 @@ class HACLoss(LossModule):
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
-    default_value_estimator = ValueEstimators.TD0
     out_keys = ["loss_actor", "loss_value", "pred_value", "target_value"]
 
     actor_network: TensorDictModule
     value_network: TensorDictModule
-    actor_network_params: TensorDictParams
-    value_network_params: TensorDictParams
-    target_actor_network_params: TensorDictParams | None  # None: no target networks
-    target_value_network_params: TensorDictParams | None
 
     def __init__(self, actor_network: TensorDictModule, value_network: TensorDictModule, *, horizon: int,
                  gamma: float, loss_function: str = "l2") -> None:
         super().__init__()
         if horizon < 1:
             raise ValueError(f"horizon={horizon} is out of range; valid: an integer >= 1")
-        self.horizon = float(horizon)
+        self.horizon, self.gamma = float(horizon), float(gamma)
         self.loss_function = loss_function
-        actor_critic = ActorCriticWrapper(actor_network, value_network)
-        params = TensorDict.from_module(actor_critic)
-        meta = params.apply(self._make_meta_params, device=torch.device("meta"), filter_empty=False)
-        with meta.to_module(actor_critic, preserve_module_state=False):
-            self.__dict__["actor_critic"] = deepcopy(actor_critic)
-        self.convert_to_functional(actor_network, "actor_network", create_target_params=False)
-        self.convert_to_functional(value_network, "value_network", create_target_params=False,
-                                   compare_against=list(actor_network.parameters()))
-        self.actor_critic.module[0] = self.actor_network
-        self.actor_critic.module[1] = self.value_network
-        self.actor_in_keys = actor_network.in_keys
-        self.make_value_estimator(ValueEstimators.TD0, gamma=gamma)
+        self.actor_network, self.value_network = actor_network, value_network
+        self.actor_in_keys = list(actor_network.in_keys)
+        self._action_keys = set(actor_network.out_keys)
 
-    def _forward_value_estimator_keys(self, **kwargs) -> None:
-        if self._value_estimator is not None:
-            self._value_estimator.set_keys(value=self.tensor_keys.state_action_value, reward=self.tensor_keys.reward,
-                                           done=self.tensor_keys.done, terminated=self.tensor_keys.terminated)
+    @property
+    def actor_network_params(self) -> TensorDict:
+        """The actor's parameters (the module's own tensors, not copies)."""
+        return TensorDict.from_module(self.actor_network)
+
+    @property
+    def value_network_params(self) -> TensorDict:
+        """The critic's parameters (the module's own tensors, not copies)."""
+        return TensorDict.from_module(self.value_network)
 
     @property
     def in_keys(self) -> list:
@@ -135,31 +128,36 @@ class HACLoss(LossModule):
         keys |= {unravel_key(("next", k)) for k in self.actor_in_keys}
         return sorted(keys, key=str)
 
-    def make_value_estimator(self, value_type: ValueEstimators = None, **hyperparams) -> None:
-        if value_type not in (None, ValueEstimators.TD0):
-            raise NotImplementedError(f"HACLoss uses a TD(0) target; got {value_type}")
-        self._value_estimator = TD0Estimator(value_network=self.actor_critic, **hyperparams)
-        self._forward_value_estimator_keys()
+    def _act(self, tensordict: TensorDictBase, prefix: tuple = ()) -> torch.Tensor:
+        return self.actor_network.module(*(tensordict.get((*prefix, k)) for k in self.actor_in_keys))
+
+    def _q(self, tensordict: TensorDictBase, prefix: tuple, action: torch.Tensor | None) -> torch.Tensor:
+        """The critic on the inputs under ``prefix``, ``action`` in place of the actor's output when given."""
+        inputs = [action if action is not None and k in self._action_keys else tensordict.get((*prefix, k))
+                  for k in self.value_network.in_keys]
+        return self.value_network.module(*inputs).squeeze(-1)
 
     def target_value(self, tensordict: TensorDictBase) -> torch.Tensor:
         """``clip(r + gamma * (1 - terminated) * Q(s', pi(s'), g), -H, 0)`` with the current
         parameters, detached."""
-        params = TensorDict({"module": {"0": self.actor_network_params.detach(),
-                                        "1": self.value_network_params.detach()}}, batch_size=[])
         with torch.no_grad():
-            target = self.value_estimator.value_estimate(tensordict.copy(), target_params=params).squeeze(-1)
+            q_next = self._q(tensordict, ("next",), self._act(tensordict, ("next",)))
+            reward = tensordict.get(("next", self.tensor_keys.reward)).reshape(q_next.shape)
+            terminated = tensordict.get(("next", self.tensor_keys.terminated)).reshape(q_next.shape)
+            target = td0_return_estimate(self.gamma, q_next, reward, terminated=terminated)
         return target.clamp(-self.horizon, 0.0)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         target = self.target_value(tensordict)
-        td = tensordict.select(*self.value_network.in_keys, strict=False).detach()
-        with self.value_network_params.to_module(self.value_network):
-            pred = self.value_network(td).get(self.tensor_keys.state_action_value).squeeze(-1)
+        pred = self._q(tensordict, (), None)
         loss_value = distance_loss(pred, target, loss_function=self.loss_function).mean()
-        td_actor = tensordict.select(*self.actor_in_keys, *self.value_network.in_keys, strict=False).detach()
-        with self.actor_network_params.to_module(self.actor_network):
-            td_actor = self.actor_network(td_actor)
-        with self.value_network_params.detach().to_module(self.value_network):
-            q = self.value_network(td_actor).get(self.tensor_keys.state_action_value).squeeze(-1)
+        critic_params = [p for p in self.value_network.parameters() if p.requires_grad]
+        for p in critic_params:  # the actor's loss reads the critic without training it
+            p.requires_grad_(False)
+        try:
+            q = self._q(tensordict, (), self._act(tensordict))
+        finally:
+            for p in critic_params:
+                p.requires_grad_(True)
         return TensorDict({"loss_actor": -q.mean(), "loss_value": loss_value, "pred_value": pred.detach(),
                            "target_value": target}, batch_size=[])
