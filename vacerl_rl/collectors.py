@@ -200,7 +200,7 @@ def make_collector(
         if env is None:
             raise ValueError("collector.backend=local steps the training env: pass env")
         return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=total_frames,
-                         init_random_frames=random_frames)
+                         init_random_frames=random_frames, auto_register_policy_transforms=False)
     if not worker_envs:
         raise ValueError(f"collector.backend={cfg.backend} needs one env constructor per worker: pass worker_envs")
     if frames_per_batch % len(worker_envs):
@@ -210,6 +210,7 @@ def make_collector(
 
         return MultiSyncCollector(worker_envs, policy, frames_per_batch=frames_per_batch, total_frames=total_frames,
                                   init_random_frames=random_frames, postproc=postproc, cat_results="stack",
+                                  auto_register_policy_transforms=False,
                                   weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)})
     init = _ray_init_config(cfg)
     from torchrl.collectors.distributed import RayCollector

@@ -54,8 +54,9 @@ class FetchAgent(Agent):
     def __init__(self, conf, generator: torch.Generator) -> None:
         super().__init__(conf, generator)
         t = conf.task
-        self.env = make_env(t.id, seed=conf.seed, max_steps=t.max_steps, device=conf.device)
-        self.eval_env = make_env(t.id, seed=conf.seed + EVAL_SEED_OFFSET, max_steps=t.max_steps, device=conf.device)
+        kwargs = dict(max_steps=t.max_steps, device=conf.device, episode_stats=False)
+        self.env = make_env(t.id, seed=conf.seed, **kwargs)
+        self.eval_env = make_env(t.id, seed=conf.seed + EVAL_SEED_OFFSET, **kwargs)
         self.goal_space = fetch_goal_space(self.env)
         self.learner = None
 

@@ -106,7 +106,7 @@ class PPOAgent(Agent):
     def _env_kwargs(self) -> dict:
         t = self.conf.task
         return dict(noisy_tv=t.noisy_tv, minihack_obs_key=t.minihack_obs_key, downsample=t.downsample,
-                    max_steps=t.max_steps, device=self.conf.device)
+                    max_steps=t.max_steps, device=self.conf.device, episode_stats=False)
 
     def _make_env(self, seed: int, num_envs: int = 1) -> EnvBase:
         return make_env(self.conf.task.id, seed=seed, num_envs=num_envs, **self._env_kwargs())

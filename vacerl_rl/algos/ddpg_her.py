@@ -120,7 +120,7 @@ class DDPGHERAgent:
         self._owed = 0.0  # fractional gradient steps carried to the next batch
         self.episode_steps = int(episode_steps)
         self.collector = Collector(env, self.policy, frames_per_batch=self.episode_steps, total_frames=-1,
-                                   init_random_frames=cfg.learning_starts or None)
+                                   init_random_frames=cfg.learning_starts or None, auto_register_policy_transforms=False)
         self._batches = iter(self.collector)
 
     def collect(self) -> TensorDictBase:

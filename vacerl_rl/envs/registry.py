@@ -211,11 +211,12 @@ def make_env(
     max_steps: int | None = None,
     transforms: list | None = None,
     num_envs: int = 1,
+    episode_stats: bool = True,
 ) -> TransformedEnv:
     """Returns the TorchRL env of a task id.
 
     The env is a ``GymWrapper`` (categorical actions) followed by ``StepCounter``,
-    ``InitTracker``, ``RewardSum`` (and ``DoubleToFloat`` for Fetch). Every step carries a boolean
+    ``InitTracker``, ``RewardSum`` (with ``episode_stats``; and ``DoubleToFloat`` for Fetch). Every step carries a boolean
     ``("next", "success")``. Observations are float32 under ``"observation"`` (Fetch adds
     ``"achieved_goal"`` and ``"desired_goal"``).
 
@@ -233,6 +234,9 @@ def make_env(
             ``SyncVectorEnv`` (auto-reset disabled, so torchrl resets finished envs itself) behind
             one ``GymWrapper``, stepped with a single tensordict per step. Env ``i`` is seeded
             with ``seed + i``, so it replays ``make_env(task, seed=seed + i)``.
+        episode_stats: add ``StepCounter``, ``InitTracker`` and ``RewardSum`` (``"step_count"``,
+            ``"is_init"``, ``"episode_reward"``). The training loop reads none of them and builds
+            its envs without (docs/design.md, "Speed"); the steps are the same either way.
 
     Examples:
         >>> from vacerl_rl.envs import make_env
@@ -258,7 +262,8 @@ def make_env(
     tlist = []
     if spec.family == "fetch":
         tlist.append(DoubleToFloat())
-    tlist += [StepCounter(), InitTracker(), RewardSum()]
+    if episode_stats:
+        tlist += [StepCounter(), InitTracker(), RewardSum()]
     tlist += list(transforms or [])
     env = TransformedEnv(base, Compose(*tlist))
     if seed is not None:
