@@ -3,7 +3,8 @@
     python experiments/bench_hac.py --frames 3000 > experiments/results/bench_hac.txt
 
 Four measurements, each over about ``--frames`` env frames: the gymnasium env stepped with random
-actions (the raw env), the same env through ``make_env``'s torchrl transforms, HAC acting with no
+actions (the raw env), the same env through ``make_env``'s torchrl transforms (as the training
+loop builds it: ``episode_stats=False``), HAC acting with no
 update (``algo.updates=0``), and HAC training with its defaults (40 updates per level per episode).
 Printed: frames per second and each one's ratio to the raw env.
 """
@@ -37,14 +38,14 @@ def raw_fps(task: str, frames: int) -> float:
 
 
 def torchrl_fps(task: str, frames: int) -> float:
-    env = make_env(task, seed=0)
+    env = make_env(task, seed=0, episode_stats=False)
     t0 = time.perf_counter()
     env.rollout(frames, break_when_any_done=False)
     return frames / (time.perf_counter() - t0)
 
 
 def hac_fps(task: str, frames: int, **cfg) -> float:
-    env = make_env(task, seed=0)
+    env = make_env(task, seed=0, episode_stats=False)
     agent = HACAgent(env, HACConfig(**cfg), fetch_goal_space(env), generator=torch.Generator().manual_seed(0))
     done = 0
     t0 = time.perf_counter()

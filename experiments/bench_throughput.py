@@ -6,8 +6,10 @@ features extractor (the MiniGrid CNN on MG-2; a flatten on FL-4x4, as its MlpPol
 actor and critic encoders and two tanh layers of 64. One torch thread. For each ``num_envs`` N,
 (b) steps N envs in one vectorised env with ``n_steps = 2048 / N``, and (c) is timed both at its
 default (one env, n_steps 2048, the paper's backbone) and with N envs in a ``DummyVecEnv`` at the
-same n_steps. Every configuration runs ``--reps`` times, interleaved; the medians are printed
-with (b)/(a) and (b)/(c).
+same n_steps. (b) and (c) are timed after one warm-up batch of 2,048 frames each, so (b) shows a
+long run's speed: its update compiled where ``algo.compile=null`` compiles it in a run of 100k frames
+or more (``--compile long``, the default; ``true``/``false`` force it). Every configuration runs
+``--reps`` times, interleaved; the medians are printed with (b)/(a) and (b)/(c).
 
 ``--transform`` instead measures the cost of VACERL's reward between discovery rounds: the PPO
 loop with a :class:`CausalRewardTransform` of ``M`` nodes (real steps of the task, a random tree)
@@ -40,11 +42,11 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 
-from vacerl_rl.algos.ppo import ObsEncoder
+from vacerl_rl.algos.ppo import ObsEncoder, PPOConfig, resolve_compile
 from vacerl_rl.causal import CausalGraph, step_vectors
 from vacerl_rl.envs import TASKS, make_env, make_gym_env
 from vacerl_rl.loop import TrainLoop
-from vacerl_rl.train import CONF_DIR, run
+from vacerl_rl.train import CONF_DIR
 from vacerl_rl.transforms import CausalRewardTransform, SimHashCountTransform
 
 log = logging.getLogger("bench_throughput")
@@ -63,14 +65,28 @@ def raw_env_fps(task: str, frames: int) -> float:
     return frames / (time.perf_counter() - t0)
 
 
-def ours_fps(task: str, frames: int, num_envs: int) -> float:
+def ours_fps(task: str, frames: int, num_envs: int, compile: str = "long") -> float:
+    """The training loop's agent (``exploration=none``) over ``frames`` after one warm-up batch of
+    2,048 frames (which compiles the update where ``algo.compile`` is on): a long run's speed."""
     n_steps = 2048 // num_envs
+    if compile == "long":  # what a long run resolves algo.compile=null to
+        compile = str(resolve_compile(PPOConfig(), TASKS[task].obs_kind, 10 ** 9)).lower()
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose(config_name="config", overrides=[
-            f"task={task}", f"frames={frames}", "eval.episodes=1", "logger.progress=false", "exploration=none",
-            f"algo.num_envs={num_envs}", f"algo.n_steps={n_steps}"])
+            f"task={task}", f"frames={frames + 2048}", "eval.episodes=1", "logger.progress=false", "exploration=none",
+            f"algo.num_envs={num_envs}", f"algo.n_steps={n_steps}", f"algo.compile={compile}"])
     with tempfile.TemporaryDirectory() as d:
-        return run(cfg, d)["fps"]
+        agent = TrainLoop(cfg, d).agent
+        agent.start()
+        agent.update(agent.collect())
+        done, t0 = 0, time.perf_counter()
+        while done < frames:
+            batch = agent.collect()
+            agent.update(batch)
+            done += batch.numel()
+        fps = done / (time.perf_counter() - t0)
+        agent.shutdown()
+    return fps
 
 
 def bench_graph(task: str, M: int, seed: int = 0) -> CausalGraph:
@@ -156,9 +172,11 @@ def sb3_model(task: str, num_envs: int = 1):
 
 
 def sb3_fps(task: str, frames: int, num_envs: int = 1) -> float:
+    """SB3's ``learn`` over ``frames`` after one warm-up rollout and update of 2,048 frames."""
     model = sb3_model(task, num_envs)
+    model.learn(total_timesteps=2048)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=frames)
+    model.learn(total_timesteps=frames, reset_num_timesteps=False)
     return frames / (time.perf_counter() - t0)
 
 
@@ -182,6 +200,8 @@ def main() -> None:
     p.add_argument("--tasks", nargs="+", default=["FL-4x4", "MG-2"])
     p.add_argument("--num-envs", type=int, nargs="+", default=[1, 16])
     p.add_argument("--reps", type=int, default=3, help="interleaved repetitions (medians are printed)")
+    p.add_argument("--compile", choices=["long", "true", "false"], default="long",
+                   help="algo.compile of ours (long: what a run of 100k frames or more resolves null to)")
     p.add_argument("--transform", action="store_true", help="measure CausalRewardTransform's cost")
     p.add_argument("--M", type=int, nargs="+", default=None, help="nodes per task (default FL 8, MG 70)")
     p.add_argument("--once-per-episode", action="store_true", help="with --transform: a node pays once per episode")
@@ -219,7 +239,7 @@ def main() -> None:
         runs: dict[tuple[str, int], list[float]] = {}
         for _ in range(args.reps):  # interleaved, so machine noise hits every configuration alike
             for n in args.num_envs:
-                runs.setdefault(("ours", n), []).append(ours_fps(task, args.frames, n))
+                runs.setdefault(("ours", n), []).append(ours_fps(task, args.frames, n, args.compile))
                 runs.setdefault(("sb3", n), []).append(sb3_fps(task, args.frames, n))
         med = {k: float(np.median(v)) for k, v in runs.items()}
         c1 = med[("sb3", 1)] if ("sb3", 1) in med else sb3_fps(task, args.frames, 1)

@@ -30,6 +30,37 @@ def test_ppo_update_changes_policy_and_uses_torchrl_loss():
     assert any(not torch.equal(a, b) for a, b in zip(before, actor.parameters()))
 
 
+def _updated_weights(compile: bool, td) -> torch.Tensor:
+    torch.manual_seed(0)
+    actor, critic = make_ppo_models(make_env("FL-4x4", seed=0), "vector")
+    up = PPOUpdater(actor, critic, PPOConfig(n_epochs=2, batch_size=32), generator=torch.Generator().manual_seed(0),
+                    compile=compile)
+    up.update(td)
+    return torch.cat([p.detach().reshape(-1) for p in up.loss.parameters()])
+
+
+def test_compiled_update_is_the_same_update_and_repeats_exactly():
+    """algo.compile: the compiled loss and Adam step give the eager update up to rounding, and the
+    same numbers twice."""
+    env = make_env("FL-4x4", seed=0)
+    torch.manual_seed(1)
+    actor, _ = make_ppo_models(env, "vector")
+    with torch.no_grad():
+        td = env.rollout(128, actor, break_when_any_done=False)
+    eager, compiled, again = _updated_weights(False, td), _updated_weights(True, td), _updated_weights(True, td)
+    assert torch.equal(compiled, again)
+    torch.testing.assert_close(compiled, eager, rtol=0, atol=1e-4)
+
+
+def test_compile_resolves_by_observation_and_run_length():
+    from vacerl_rl.algos.ppo import COMPILE_MIN_FRAMES, resolve_compile
+
+    assert resolve_compile(PPOConfig(), "vector", COMPILE_MIN_FRAMES) is True
+    assert resolve_compile(PPOConfig(), "vector", COMPILE_MIN_FRAMES - 1) is False
+    assert resolve_compile(PPOConfig(), "pixels", 10 ** 9) is False
+    assert resolve_compile(PPOConfig(compile=False), "grid", 10 ** 9) is False
+
+
 def test_ppo_solves_frozenlake_4x4(tmp_path):
     cfg = _cfg(["task=FL-4x4", "algo=ppo_small", "exploration=none", "frames=12288", "eval.episodes=50",
                 "seed=0", "logger.progress=false"])

@@ -26,7 +26,7 @@ from torchrl.envs import EnvBase, TransformedEnv
 from vacerl_rl._torchrl_private import collector_carrier, gym_env, set_collector_carrier, set_gym_env
 from vacerl_rl.agents.base import Agent
 from vacerl_rl.agents.registry import register_agent
-from vacerl_rl.algos.ppo import PPOConfig, PPOUpdater, make_ppo_models
+from vacerl_rl.algos.ppo import PPOConfig, PPOUpdater, make_ppo_models, resolve_compile
 from vacerl_rl.collectors import EpisodeIds, WorkerEnvFactory, make_collector, sync_policy_weights
 from vacerl_rl.envs import make_env, task_action_names
 from vacerl_rl.evaluation import evaluate_policy
@@ -94,7 +94,8 @@ class PPOAgent(Agent):
         self.n_actions = int(self.env.action_spec.space.n)
         self.obs_shape = tuple(self.env.observation_spec["observation"].shape[len(self.env.batch_size):])
         self.actor, self.critic = make_ppo_models(self.env, self.spec.obs_kind, self.cfg.hidden)
-        self.updater = PPOUpdater(self.actor, self.critic, self.cfg, generator=generator)
+        self.updater = PPOUpdater(self.actor, self.critic, self.cfg, generator=generator,
+                                  compile=resolve_compile(self.cfg, self.spec.obs_kind, conf.frames))
         #: frames collected so far
         self.frames = 0
         #: frames collected with a random policy and no update before PPO trains (set by :meth:`attach`)
@@ -175,7 +176,7 @@ class PPOAgent(Agent):
                                deterministic=self.conf.eval.deterministic)
 
     def summary(self) -> dict:
-        return {"n_steps": self.cfg.n_steps, "num_envs": self.cfg.num_envs}
+        return {"n_steps": self.cfg.n_steps, "num_envs": self.cfg.num_envs, "compiled": self.updater.compiled}
 
     def shutdown(self) -> None:
         if self.collector is not None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import Optional
 
 import torch
 from tensordict import TensorDictBase
@@ -21,9 +22,29 @@ from torchrl.objectives.value import GAE
 
 from vacerl_rl._checks import check
 
-__all__ = ["PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater"]
+__all__ = ["COMPILE_MIN_FRAMES", "PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater", "resolve_compile"]
 
 log = logging.getLogger(__name__)
+
+#: the run length from which ``algo.compile=null`` compiles the update (compiling takes 5-30 s once)
+COMPILE_MIN_FRAMES = 100_000
+#: the observation kinds whose update runs faster compiled
+COMPILE_OBS_KINDS = ("vector", "grid")
+
+
+def resolve_compile(cfg: "PPOConfig", obs_kind: str, frames: int) -> bool:
+    """``cfg.compile``, or with ``None`` whether this run's update is compiled: vector and grid
+    observations, at least :data:`COMPILE_MIN_FRAMES` frames.
+
+    Examples:
+        >>> resolve_compile(PPOConfig(), "grid", 2_000_000), resolve_compile(PPOConfig(), "pixels", 2_000_000)
+        (True, False)
+        >>> resolve_compile(PPOConfig(compile=True), "vector", 5000)
+        True
+    """
+    if cfg.compile is not None:
+        return bool(cfg.compile)
+    return obs_kind in COMPILE_OBS_KINDS and int(frames) >= COMPILE_MIN_FRAMES
 
 
 @dataclass
@@ -46,6 +67,10 @@ class PPOConfig:
         max_grad_norm: gradient clipping norm.
         normalize_advantage: normalise advantages per minibatch.
         hidden: width of the MLP layers.
+        compile: ``torch.compile`` the loss and the clipped optimiser step (:class:`PPOUpdater`).
+            ``None``: on for vector and grid observations in runs of at least
+            :data:`COMPILE_MIN_FRAMES` frames, where it pays for its compile time; off for
+            MiniHack's pixels, whose CNN runs slower compiled (docs/design.md, "Speed").
     """
 
     name: str = "ppo"
@@ -62,6 +87,7 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     normalize_advantage: bool = True
     hidden: int = 64
+    compile: Optional[bool] = None
 
     def __post_init__(self) -> None:
         for k in ("num_envs", "n_steps", "batch_size", "n_epochs", "hidden"):
@@ -173,8 +199,9 @@ class PPOUpdater:
         actor: the policy (from :func:`make_ppo_models`).
         critic: the value network.
         cfg: the hyperparameters.
-        reward_key: the reward GAE reads (``("next", "reward")``, which exploration transforms
-            augment with their intrinsic reward).
+        generator: the RNG of the minibatch shuffles.
+        compile: run the loss and the clipped Adam step through ``torch.compile`` (the same
+            update, other floating-point rounding; compiled once per process).
 
     Examples:
         >>> from vacerl_rl.envs import make_env
@@ -189,7 +216,7 @@ class PPOUpdater:
     """
 
     def __init__(self, actor: ProbabilisticActor, critic: ValueOperator, cfg: PPOConfig,
-                 generator: torch.Generator | None = None) -> None:
+                 generator: torch.Generator | None = None, compile: bool = False) -> None:
         self.cfg = cfg
         self.actor, self.critic = actor, critic
         self.advantage = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=critic,
@@ -204,6 +231,13 @@ class PPOUpdater:
         # foreach: one kernel per op over all parameters; the same numbers as the per-tensor loop
         self.optimizer = torch.optim.Adam(self._params, lr=cfg.lr, eps=1e-5, foreach=True)
         self.generator = generator
+        self.compiled = bool(compile)
+        self._loss = torch.compile(self.loss) if compile else self.loss
+        self._clip_and_step = torch.compile(self._clip_and_step_eager) if compile else self._clip_and_step_eager
+
+    def _clip_and_step_eager(self) -> None:
+        nn.utils.clip_grad_norm_(self._params, self.cfg.max_grad_norm)
+        self.optimizer.step()
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """GAE once, then ``n_epochs`` of shuffled minibatch updates; returns the mean losses."""
@@ -216,12 +250,11 @@ class PPOUpdater:
         for _ in range(cfg.n_epochs):
             shuffled = data[torch.randperm(n, generator=self.generator)]
             for start in range(0, n, cfg.batch_size):
-                out = self.loss(shuffled[start:start + cfg.batch_size])
+                out = self._loss(shuffled[start:start + cfg.batch_size])
                 loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
-                nn.utils.clip_grad_norm_(self._params, cfg.max_grad_norm)
-                self.optimizer.step()
+                self._clip_and_step()
                 totals += torch.stack([out["loss_objective"], out["loss_critic"], out["loss_entropy"]]).detach()
                 count += 1
         totals = (totals / max(count, 1)).tolist()
