@@ -24,6 +24,10 @@ which costs more than the transform itself.
     python experiments/bench_throughput.py --transform --once-per-episode --frames 8192 --tasks FL-4x4 MG-2
     python experiments/bench_throughput.py --step-cost --tasks FL-4x4 MG-2
     python experiments/bench_throughput.py --count-table
+    python experiments/bench_throughput.py --update --tasks FL-4x4 MG-2 MH-2
+
+``--update`` times ``PPOUpdater.update`` alone (2 epochs over 16 x 128 frames) eager against
+``compile=True``, interleaved, and prints the ratio and the first (compiling) call's time.
 
 ``--count-table`` times :class:`SimHashCountTransform` on 8,192 batches of 16 MG-2-sized steps, all
 new codes as under the Noisy-TV (so its side table is merged into the main one 3 times), with 10^5
@@ -42,7 +46,7 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 
-from vacerl_rl.algos.ppo import ObsEncoder, PPOConfig, resolve_compile
+from vacerl_rl.algos.ppo import ObsEncoder, PPOConfig, PPOUpdater, make_ppo_models, resolve_compile
 from vacerl_rl.causal import CausalGraph, step_vectors
 from vacerl_rl.envs import TASKS, make_env, make_gym_env
 from vacerl_rl.loop import TrainLoop
@@ -87,6 +91,23 @@ def ours_fps(task: str, frames: int, num_envs: int, compile: str = "long") -> fl
         fps = done / (time.perf_counter() - t0)
         agent.shutdown()
     return fps
+
+
+def update_seconds(task: str, compile: bool, epochs: int = 2, reps: int = 3) -> tuple[float, float]:
+    """(first, median of the next ``reps``) seconds of ``PPOUpdater.update`` on one batch of 16 x 128
+    frames (seed 0), ``epochs`` passes of 32 minibatches; the first call compiles with ``compile``."""
+    torch.manual_seed(0)
+    env = make_env(task, seed=0, num_envs=16, episode_stats=False)
+    actor, critic = make_ppo_models(env, TASKS[task].obs_kind)
+    up = PPOUpdater(actor, critic, PPOConfig(num_envs=16, n_steps=128, n_epochs=epochs), compile=compile)
+    with torch.no_grad():
+        batch = env.rollout(128, actor, break_when_any_done=False)
+    times = []
+    for _ in range(reps + 1):
+        t0 = time.perf_counter()
+        up.update(batch)
+        times.append(time.perf_counter() - t0)
+    return times[0], float(np.median(times[1:]))
 
 
 def bench_graph(task: str, M: int, seed: int = 0) -> CausalGraph:
@@ -206,6 +227,7 @@ def main() -> None:
     p.add_argument("--M", type=int, nargs="+", default=None, help="nodes per task (default FL 8, MG 70)")
     p.add_argument("--once-per-episode", action="store_true", help="with --transform: a node pays once per episode")
     p.add_argument("--step-cost", action="store_true", help="time CausalRewardTransform._step alone (µs per step)")
+    p.add_argument("--update", action="store_true", help="PPOUpdater.update eager against compiled")
     p.add_argument("--count-table", action="store_true", help="SimHashCountTransform's step cost against its table size")
     args = p.parse_args()
     torch.set_num_threads(1)
@@ -213,6 +235,17 @@ def main() -> None:
     def nodes(i: int, task: str) -> int:
         return args.M[i] if args.M else (8 if task.startswith("FL") else 70)
 
+    if args.update:
+        for task in args.tasks:
+            runs = {False: [], True: []}
+            for _ in range(args.reps):  # interleaved
+                for c in (False, True):
+                    runs[c].append(update_seconds(task, c))
+            (f0, e), (f1, c) = [(float(np.median([r[0] for r in runs[k]])), float(np.median([r[1] for r in runs[k]])))
+                                for k in (False, True)]
+            log.info("%-8s PPOUpdater.update (2 epochs, 2048 frames): eager %.3f s, compiled %.3f s (first call %.1f s), "
+                     "compiled/eager %.2f", task, e, c, f1, c / e)
+        return
     if args.count_table:
         base = count_step_us(0)
         for size in (10 ** 5, 10 ** 6):
