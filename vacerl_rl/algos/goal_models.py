@@ -128,8 +128,14 @@ class ActorCriticOptimizer:
     def __init__(self, loss: LossModule, lr: float) -> None:
         self.loss = loss
         # foreach: one kernel per op over all parameters, the same numbers as the per-tensor loop
-        self.actor = torch.optim.Adam(list(loss.actor_network_params.values(True, True)), lr=lr, foreach=True)
-        self.critic = torch.optim.Adam(list(loss.value_network_params.values(True, True)), lr=lr, foreach=True)
+        self.actor = torch.optim.Adam(self._trainable(loss.actor_network_params), lr=lr, foreach=True)
+        self.critic = torch.optim.Adam(self._trainable(loss.value_network_params), lr=lr, foreach=True)
+
+    @staticmethod
+    def _trainable(params) -> list[torch.Tensor]:
+        """The tensors that take gradients, each once (the networks' buffers, such as the running
+        statistics of a shared :class:`RunningNorm`, are in ``params`` too)."""
+        return list({id(p): p for p in params.values(True, True) if p.requires_grad}.values())
 
     def step(self, batch) -> tuple[float, float]:
         """One update; returns ``(loss_actor, loss_value)``."""
