@@ -46,7 +46,7 @@ def test_compiled_update_is_the_same_update_and_repeats_exactly():
     torch.manual_seed(1)
     actor, _ = make_ppo_models(env, "vector")
     with torch.no_grad():
-        td = env.rollout(128, actor, break_when_any_done=False)
+        td = env.rollout(120, actor, break_when_any_done=False)  # minibatches of 32 and a last one of 24
     eager, compiled, again = _updated_weights(False, td), _updated_weights(True, td), _updated_weights(True, td)
     assert torch.equal(compiled, again)
     torch.testing.assert_close(compiled, eager, rtol=0, atol=1e-4)

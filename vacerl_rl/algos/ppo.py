@@ -232,8 +232,11 @@ class PPOUpdater:
         self.optimizer = torch.optim.Adam(self._params, lr=cfg.lr, eps=1e-5, foreach=True)
         self.generator = generator
         self.compiled = bool(compile)
-        self._loss = torch.compile(self.loss) if compile else self.loss
-        self._clip_and_step = torch.compile(self._clip_and_step_eager) if compile else self._clip_and_step_eager
+        # dynamic=False: a new shape (a last, shorter minibatch; another task in the same process)
+        # compiles its own static graph rather than one with symbolic shapes
+        self._loss = torch.compile(self.loss, dynamic=False) if compile else self.loss
+        self._clip_and_step = (torch.compile(self._clip_and_step_eager, dynamic=False) if compile
+                               else self._clip_and_step_eager)
 
     def _clip_and_step_eager(self) -> None:
         nn.utils.clip_grad_norm_(self._params, self.cfg.max_grad_norm)
