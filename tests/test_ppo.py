@@ -61,6 +61,15 @@ def test_compile_resolves_by_observation_and_run_length():
     assert resolve_compile(PPOConfig(compile=False), "grid", 10 ** 9) is False
 
 
+def test_compile_without_a_cpp_compiler_says_so(monkeypatch):
+    import vacerl_rl.algos.ppo as ppo
+
+    monkeypatch.setattr(ppo, "have_cpp_compiler", lambda: False)
+    assert ppo.resolve_compile(PPOConfig(), "grid", 10 ** 9) is False
+    with pytest.raises(ValueError, match="algo.compile=true needs the C\\+\\+ compiler.*algo.compile=false"):
+        ppo.resolve_compile(PPOConfig(compile=True), "grid", 10)
+
+
 def test_ppo_solves_frozenlake_4x4(tmp_path):
     cfg = _cfg(["task=FL-4x4", "algo=ppo_small", "exploration=none", "frames=12288", "eval.episodes=50",
                 "seed=0", "logger.progress=false"])

@@ -28,7 +28,7 @@ from vacerl_rl.agents.base import Agent
 from vacerl_rl.agents.registry import register_agent
 from vacerl_rl.algos.ppo import PPOConfig, PPOUpdater, make_ppo_models, resolve_compile
 from vacerl_rl.collectors import EpisodeIds, WorkerEnvFactory, make_collector, sync_policy_weights
-from vacerl_rl.envs import make_env, task_action_names
+from vacerl_rl.envs import TASKS, make_env, task_action_names
 from vacerl_rl.evaluation import evaluate_policy
 from vacerl_rl.exploration import ExplorationMethod, RunContext
 
@@ -82,6 +82,8 @@ class PPOAgent(Agent):
         if conf.schedule.unit != "frames":
             raise ValueError(f"schedule.unit={conf.schedule.unit!r} counts HAC episodes; algo=ppo counts "
                              "schedule.head_frames and schedule.rebuild_every in frames (schedule.unit=frames)")
+        if conf.algo.compile:  # true without a C++ compiler raises
+            resolve_compile(conf.algo, TASKS[conf.task.id].obs_kind, conf.frames)
 
     def __init__(self, conf, generator: torch.Generator) -> None:
         super().__init__(conf, generator)
