@@ -2,7 +2,8 @@
 
 For each task, each backend collects ``--frames`` frames with the PPO actor of ``vacerl-train``
 (sampled actions, the weights sent to the workers after every batch, as the training loop does)
-over ``--envs`` envs, ``--n-steps`` steps per env a batch: ``local`` steps them as one batched env
+over ``--envs`` envs (built as the training loop builds them, ``episode_stats=False``), ``--n-steps``
+steps per env a batch: ``local`` steps them as one batched env
 in this process, ``multi`` in one worker process each, ``ray`` in one remote collector each on a
 local Ray instance. Start-up (worker processes, the Ray instance) is timed apart from collection.
 Every configuration runs ``--reps`` times, interleaved; medians are printed with the ratio to
@@ -36,9 +37,9 @@ def one(task: str, backend: str, envs: int, n_steps: int, frames: int) -> tuple[
     t0 = time.perf_counter()
     if backend == "local":
         collector = make_collector(cfg, policy=actor, frames_per_batch=envs * n_steps, total_frames=frames,
-                                   env=make_env(task, seed=0, num_envs=envs))
+                                   env=make_env(task, seed=0, num_envs=envs, episode_stats=False))
     else:
-        workers = [WorkerEnvFactory(make_env, i, task=task) for i in range(envs)]
+        workers = [WorkerEnvFactory(make_env, i, task=task, episode_stats=False) for i in range(envs)]
         collector = make_collector(cfg, policy=actor, frames_per_batch=envs * n_steps, total_frames=frames,
                                    worker_envs=workers)
     it = iter(collector)

@@ -1,4 +1,5 @@
-"""Seconds spent collecting vs updating, this project's PPO loop against SB3's (seed 0, SB3 defaults).
+"""Seconds spent collecting vs updating, this project's PPO loop against SB3's (seed 0, SB3 defaults),
+each after one warm-up batch of 2,048 frames.
 
 SB3 gets the same networks as in ``bench_throughput.py``; its update is timed around ``PPO.train``.
 
@@ -14,21 +15,27 @@ import time
 import torch
 from torchrl.collectors import Collector
 
-from vacerl_rl.algos.ppo import PPOConfig, PPOUpdater, make_ppo_models
+from vacerl_rl.algos.ppo import PPOConfig, PPOUpdater, make_ppo_models, resolve_compile
 from vacerl_rl.envs import TASKS, make_env
 
 log = logging.getLogger("profile_ppo_loop")
 
 
 def ours(task: str, frames: int, num_envs: int) -> tuple[float, float]:
+    """Collection and update seconds over ``frames`` after one warm-up batch, the envs and the
+    update as a long training run builds them (no episode statistics; compiled where
+    ``algo.compile=null`` compiles a long run)."""
     torch.manual_seed(0)
-    env = make_env(task, seed=0, num_envs=num_envs)
+    env = make_env(task, seed=0, num_envs=num_envs, episode_stats=False)
     actor, critic = make_ppo_models(env, TASKS[task].obs_kind)
-    up = PPOUpdater(actor, critic, PPOConfig(num_envs=num_envs, n_steps=2048 // num_envs))
-    col = Collector(env, actor, frames_per_batch=2048, total_frames=frames)
+    cfg = PPOConfig(num_envs=num_envs, n_steps=2048 // num_envs)
+    up = PPOUpdater(actor, critic, cfg, compile=resolve_compile(cfg, TASKS[task].obs_kind, 10 ** 9))
+    col = Collector(env, actor, frames_per_batch=2048, total_frames=frames + 2048, auto_register_policy_transforms=False)
     tc = tu = 0.0
+    batches = iter(col)
+    up.update(next(batches))
     t = time.perf_counter()
-    for b in col:
+    for b in batches:
         tc += time.perf_counter() - t
         t = time.perf_counter()
         up.update(b)
@@ -42,6 +49,7 @@ def sb3(task: str, frames: int, num_envs: int) -> tuple[float, float]:
     from bench_throughput import sb3_model
 
     model = sb3_model(task, num_envs)
+    model.learn(total_timesteps=2048)  # the same warm-up batch
     spent = [0.0]
     train = model.train
 
@@ -52,7 +60,7 @@ def sb3(task: str, frames: int, num_envs: int) -> tuple[float, float]:
 
     model.train = timed_train
     t0 = time.perf_counter()
-    model.learn(total_timesteps=frames)
+    model.learn(total_timesteps=frames, reset_num_timesteps=False)
     total = time.perf_counter() - t0
     return total - spent[0], spent[0]
 
