@@ -27,7 +27,7 @@ __all__ = ["COMPILE_MIN_FRAMES", "PPOConfig", "ObsEncoder", "make_ppo_models", "
 
 log = logging.getLogger(__name__)
 
-#: the run length from which ``algo.compile=null`` compiles the update (compiling takes 5-30 s once)
+#: the run length from which ``algo.compile=null`` compiles the update (compiling takes 1-15 s once)
 COMPILE_MIN_FRAMES = 100_000
 #: the observation kinds whose update runs faster compiled
 COMPILE_OBS_KINDS = ("vector", "grid")
@@ -90,7 +90,7 @@ class PPOConfig:
         compile: ``torch.compile`` the loss and the clipped optimiser step (:class:`PPOUpdater`).
             ``None``: on for vector and grid observations in runs of at least
             :data:`COMPILE_MIN_FRAMES` frames, where it pays for its compile time; off for
-            MiniHack's pixels, whose CNN runs slower compiled (docs/design.md, "Speed").
+            MiniHack's pixels, whose CNN update gains nothing from it (docs/design.md, "Speed").
     """
 
     name: str = "ppo"
