@@ -70,3 +70,18 @@ def test_time_limit_step_counter():
     assert elapsed_steps(limit) == 1
     set_elapsed_steps(limit, 5)
     assert elapsed_steps(limit) == 5
+
+
+def test_inductor_says_whether_it_finds_its_cpp_compiler():
+    import torch._inductor.config as inductor_config
+    import torch._inductor.cpp_builder as cpp_builder
+
+    from vacerl_rl._torchrl_private import have_cpp_compiler
+
+    assert isinstance(have_cpp_compiler(), bool)
+    cpp_builder.cpp_compiler_search.cache_clear()
+    try:
+        with inductor_config.patch({"cpp.cxx": ("/nonexistent/c++",)}):
+            assert have_cpp_compiler() is False
+    finally:
+        cpp_builder.cpp_compiler_search.cache_clear()

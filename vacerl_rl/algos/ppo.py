@@ -21,9 +21,9 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from vacerl_rl._checks import check
+from vacerl_rl._torchrl_private import have_cpp_compiler
 
-__all__ = ["COMPILE_MIN_FRAMES", "PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater", "have_cpp_compiler",
-           "resolve_compile"]
+__all__ = ["COMPILE_MIN_FRAMES", "PPOConfig", "ObsEncoder", "make_ppo_models", "PPOUpdater", "resolve_compile"]
 
 log = logging.getLogger(__name__)
 
@@ -52,17 +52,6 @@ def resolve_compile(cfg: "PPOConfig", obs_kind: str, frames: int) -> bool:
             raise ValueError("algo.compile=true needs the C++ compiler torch.compile builds with, and none was "
                              "found (install g++ or set CXX); valid without one: algo.compile=false")
         log.warning("no C++ compiler for torch.compile: the PPO update runs eager (algo.compile=null)")
-        return False
-    return True
-
-
-def have_cpp_compiler() -> bool:
-    """Whether torch.compile's CPU backend finds its C++ compiler (``CXX``, else ``g++``)."""
-    try:
-        from torch._inductor.cpp_builder import get_cpp_compiler
-
-        get_cpp_compiler()
-    except Exception:  # torch raises InvalidCxxCompiler, or an import error on other builds
         return False
     return True
 
