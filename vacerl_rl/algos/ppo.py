@@ -27,7 +27,7 @@ __all__ = ["COMPILE_MIN_FRAMES", "PPOConfig", "ObsEncoder", "make_ppo_models", "
 
 log = logging.getLogger(__name__)
 
-#: the run length from which ``algo.compile=null`` compiles the update (compiling takes 1-15 s once)
+#: the run length from which ``algo.compile=null`` compiles the update (compiling takes 1-32 s once per process)
 COMPILE_MIN_FRAMES = 100_000
 #: the observation kinds whose update runs faster compiled
 COMPILE_OBS_KINDS = ("vector", "grid")
