@@ -3,16 +3,17 @@
 import csv
 import json
 
+import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
 from vacerl_rl.aggregate import collect, main, method_label, table
 
 
-def _run(root, name, method, seed, ret=None, status="finished", extra=None):
+def _run(root, name, method, seed, ret=None, status="finished", extra=None, task="FL-4x4"):
     d = root / name
     (d / ".hydra").mkdir(parents=True)
-    cfg = {"task": {"id": "FL-4x4", "noisy_tv": False}, "algo": {"n_steps": 256, "num_envs": 1},
+    cfg = {"task": {"id": task, "noisy_tv": False}, "algo": {"n_steps": 256, "num_envs": 1},
            "exploration": {"name": method, **(extra or {})}, "seed": seed}
     OmegaConf.save(OmegaConf.create(cfg), d / ".hydra" / "config.yaml")
     if status != "failed":
@@ -39,13 +40,15 @@ def test_table_means_finished_seeds_only_and_names_the_rest(tmp_path):
     assert methods == ["none", "count", "vacerl"]
     (row, cells), = rows
     assert row == "FL-4x4, n_steps 256"
-    assert cells == ["60 ± 14 (2)", "**90 ± 0 (1)**", "–"]
+    assert cells == ["60 [50, 70] · 60 ± 14 (2)", "**90 [90, 90] · 90 ± 0 (1)**", "–"]
     assert main([str(mr), "--out", str(tmp_path / "agg"), "--expected-seeds", "0", "1"]) == 0
     md = (tmp_path / "agg.md").read_text()
     assert "unfinished: FL-4x4, n_steps 256, count, seed 1" in md and "failed: FL-4x4, n_steps 256, vacerl, seed 0" in md
     assert "missing: FL-4x4, n_steps 256, vacerl, seed 1" in md
     with open(tmp_path / "agg.csv") as f:
-        assert list(csv.reader(f))[1] == ["FL-4x4, n_steps 256", "60 ± 14 (2)", "90 ± 0 (1)", "–"]
+        lines = list(csv.DictReader(f))
+    assert [(r["method"], int(r["n"]), float(r["mean"]), float(r["iqm"])) for r in lines] == [
+        ("none", 2, 0.6, 0.6), ("count", 1, 0.9, 0.9)]
     assert (tmp_path / "agg_curves.png").stat().st_size > 1000
 
 
@@ -69,3 +72,71 @@ def test_no_runs_is_an_error(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(ValueError, match="no run directory"):
         main([str(tmp_path / "empty"), "--out", str(tmp_path / "x")])
+
+
+VACERL = {"scale": 0.1, "once_per_episode": True, "episode_cap": 0.9}  # the default reward's keys
+
+
+def _scores(seed, n, p):
+    return list(np.random.default_rng(seed).binomial(50, p, size=n) / 50)
+
+
+def test_statistics_are_rliables_on_the_same_scores(tmp_path):
+    """Per row and over rows, the table's IQM intervals and probabilities of improvement are
+    rliable's own functions called on the same scores with the same bootstrap seed."""
+    from rliable import library, metrics
+
+    mr = tmp_path / "mr"
+    scores = {}
+    for t, task in enumerate(["FL-4x4", "MG-1"]):
+        for m, p in [("none", 0.3), ("count", 0.5), ("vacerl", 0.8)]:
+            n = 5 if (task, m) != ("MG-1", "count") else 4  # rows are cut to their fewest seeds over rows
+            scores[(task, m)] = _scores(7 * t + len(m), n, p)
+            for seed, v in enumerate(scores[(task, m)]):
+                _run(mr, f"{task}_{m}_{seed}", m, seed, v, task=task, extra=VACERL if m == "vacerl" else None)
+    assert main([str(mr), "--reps", "300"]) == 0
+    with open(tmp_path / "mr_aggregate.csv") as f:  # --out defaults beside the input directory
+        got = {(r["row"], r["method"]): r for r in csv.DictReader(f)}
+    assert (tmp_path / "mr_aggregate_profiles.png").stat().st_size > 1000
+
+    def rl_iqm(a):
+        np.random.seed(0)  # rliable's bootstrap draws from numpy's global generator
+        point, ci = library.get_interval_estimates({"k": a}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=300)
+        return point["k"][0], ci["k"][0, 0], ci["k"][1, 0]
+
+    def rl_poi(a, b):
+        np.random.seed(0)
+        point, ci = library.get_interval_estimates({"k": [a, b]}, metrics.probability_of_improvement, reps=300)
+        return point["k"], *np.asarray(ci["k"]).reshape(2)
+
+    for (task, m), v in scores.items():
+        r = got[(f"{task}, n_steps 256", m)]
+        a = np.array(v)[:, None]
+        assert pytest.approx(rl_iqm(a)) == (float(r["iqm"]), float(r["iqm_low"]), float(r["iqm_high"]))
+        assert float(r["std"]) == pytest.approx(np.std(v, ddof=1))
+        if m != "vacerl":
+            want = rl_poi(np.array(scores[(task, "vacerl")])[:, None], a)
+            assert pytest.approx(want) == (float(r["poi"]), float(r["poi_low"]), float(r["poi_high"]))
+    over = {m: np.array([scores[("FL-4x4", m)][:4], scores[("MG-1", m)][:4]]).T for m in ("none", "count", "vacerl")}
+    r = got[("all rows", "count")]
+    assert int(r["n"]) == 4
+    assert pytest.approx(rl_iqm(over["count"])) == (float(r["iqm"]), float(r["iqm_low"]), float(r["iqm_high"]))
+    assert pytest.approx(rl_poi(over["vacerl"], over["count"])) == (float(r["poi"]), float(r["poi_low"]),
+                                                                   float(r["poi_high"]))
+    md = (tmp_path / "mr_aggregate.md").read_text()
+    assert "| all rows (2 rows × 4 seeds) |" in md
+    # VACERL at 0.8 against PPO at 0.3 over 5 seeds: an interval above 0.5
+    assert "better" in md.split("| FL-4x4, n_steps 256 |")[-1].splitlines()[0]
+
+
+def test_a_run_evaluated_only_at_its_end_is_a_point_on_the_curves(tmp_path, monkeypatch):
+    from vacerl_rl import aggregate
+
+    mr = tmp_path / "mr"
+    _run(mr, "a", "none", 0, 0.5)
+    (mr / "a" / "metrics.csv").unlink()  # eval.every=0: the summary only
+    drawn = []
+    real = aggregate._curve
+    monkeypatch.setattr(aggregate, "_curve", lambda r: drawn.append(real(r)) or drawn[-1])
+    assert main([str(mr), "--reps", "50"]) == 0
+    assert drawn == [[(1024, 0.5)]]

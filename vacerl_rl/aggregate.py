@@ -6,10 +6,19 @@
 Every directory below the given ones that holds ``.hydra/config.yaml`` is a run. A run is
 *finished* when it has ``summary.json`` without ``"interrupted"``, *unfinished* when it has a
 checkpoint or metrics but no final summary, and *failed* otherwise. Only finished runs enter the
-table: final evaluation return ×100, mean ± std over seeds (their number in parentheses), the best
-mean of a row in bold. Unfinished and failed runs are named, and with ``--expected-seeds`` so are the
-missing ones. Writes ``<out>.md``, ``<out>.csv`` and ``<out>_curves.png`` (eval return against frames,
-mean and min-max band over finished seeds, one panel per row).
+table: final evaluation return ×100 per row and method as the interquartile mean with its 95%
+stratified-bootstrap interval, ``IQM [low, high]``, beside ``mean ± std (n seeds)``, the best IQM of a
+row in bold; then the probability that VACERL improves on each other method, with its interval and
+"better", "worse" or "not separated" (:mod:`vacerl_rl.stats`, rliable), per row and over the rows
+that every method ran (each row cut to the fewest seeds any method has there). Unfinished and failed
+runs are named, and with ``--expected-seeds`` so are the missing ones.
+
+Writes ``<out>.md``; ``<out>.csv`` (one line per row and method: ``n``, ``mean``, ``std``, ``iqm``,
+``iqm_low``, ``iqm_high`` and VACERL's ``poi``, ``poi_low``, ``poi_high`` over that method, as numbers
+in [0, 1]); ``<out>_curves.png`` (eval return against frames, mean and min-max band over finished
+seeds, one panel per row; a run evaluated only at its end is a marker) and ``<out>_profiles.png``
+(performance profiles over the rows every method ran). ``<out>`` defaults to ``<first dir>_aggregate``
+beside the first directory.
 """
 
 from __future__ import annotations
@@ -23,14 +32,22 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-__all__ = ["Run", "collect", "method_label", "row_label", "table", "write", "main"]
+from vacerl_rl.stats import DEFAULT_REPS, Estimate, improvement, iqm_interval, performance_profiles
+
+__all__ = ["Run", "Cell", "collect", "method_label", "row_label", "cells", "improvements", "overall", "table",
+           "write", "main"]
 
 log = logging.getLogger(__name__)
 
 #: the columns of the paper's Table 1, in its order; other labels (VACERL variants) follow
 METHOD_ORDER = ["none", "count", "rnd", "attention", "cai", "vacerl"]
+#: the method whose probability of improvement over every other column is reported
+REFERENCE = "vacerl"
+#: the row label of the statistics over rows
+ALL_ROWS = "all rows"
 TITLES = {"none": "PPO", "count": "Count", "rnd": "RND", "attention": "ATTENTION", "cai": "CAI", "vacerl": "VACERL"}
 
 
@@ -120,28 +137,89 @@ def _methods(runs: list[Run]) -> list[str]:
     return [m for m in METHOD_ORDER if m in seen] + sorted(seen - set(METHOD_ORDER))
 
 
-def table(runs: list[Run]) -> tuple[list[str], list[tuple[str, list[str]]]]:
-    """``(columns, rows)``: each row's cells as ``mean ± std (n)`` of the finished seeds, the best in
-    bold; ``–`` where no seed finished."""
+def _scores(runs: list[Run], row: str, method: str) -> list[float]:
+    """Final eval returns of the finished seeds of one cell, in seed order."""
+    done = sorted((r.seed, r.eval_return) for r in runs if r.row == row and r.method == method and r.status == "finished")
+    return [v for _, v in done]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """The statistics of one row and method over its finished seeds (returns in [0, 1])."""
+
+    n: int
+    mean: float
+    std: float
+    iqm: Estimate
+
+    def label(self) -> str:
+        """``IQM [low, high] · mean ± std (n)``, ×100."""
+        i = self.iqm
+        return f"{100 * i.point:.0f} [{100 * i.low:.0f}, {100 * i.high:.0f}] · {100 * self.mean:.0f} ± {100 * self.std:.0f} ({self.n})"
+
+
+def _cell(values: np.ndarray, reps: int) -> Cell:
+    flat = values.reshape(-1)
+    return Cell(int(values.shape[0]), float(flat.mean()), float(flat.std(ddof=1)) if flat.size > 1 else 0.0,
+                iqm_interval(values, reps=reps))
+
+
+def cells(runs: list[Run], reps: int = DEFAULT_REPS) -> dict[tuple[str, str], Cell]:
+    """``{(row, method): Cell}`` for every cell with a finished seed."""
+    out = {}
+    for row in sorted({r.row for r in runs}):
+        for m in _methods(runs):
+            vals = _scores(runs, row, m)
+            if vals:
+                out[(row, m)] = _cell(np.array(vals)[:, None], reps)
+    return out
+
+
+def improvements(runs: list[Run], reps: int = DEFAULT_REPS) -> dict[tuple[str, str], Estimate]:
+    """``{(row, method): P(VACERL > method)}`` on every row where both have finished seeds."""
+    out = {}
+    for row in sorted({r.row for r in runs}):
+        ref = _scores(runs, row, REFERENCE)
+        for m in _methods(runs):
+            other = _scores(runs, row, m)
+            if m != REFERENCE and ref and other:
+                out[(row, m)] = improvement(np.array(ref)[:, None], np.array(other)[:, None], reps=reps)
+    return out
+
+
+def overall(runs: list[Run]) -> tuple[list[str], dict[str, np.ndarray]]:
+    """``(rows, {method: [seeds, rows] scores})`` over the rows where every method has a finished
+    seed, each row cut to its fewest seeds (the first by seed number), so that the arrays are the
+    rectangles rliable's stratified bootstrap needs; ``([], {})`` when no row has every method."""
     methods = _methods(runs)
+    rows = [row for row in sorted({r.row for r in runs}) if all(_scores(runs, row, m) for m in methods)]
+    if not rows:
+        return [], {}
+    n = {row: min(len(_scores(runs, row, m)) for m in methods) for row in rows}
+    k = min(n.values())
+    return rows, {m: np.array([_scores(runs, row, m)[:k] for row in rows]).T for m in methods}
+
+
+def table(runs: list[Run], reps: int = DEFAULT_REPS) -> tuple[list[str], list[tuple[str, list[str]]]]:
+    """``(columns, rows)``: each row's cells as :meth:`Cell.label`, the best IQM in bold; ``–``
+    where no seed finished."""
+    methods, stats = _methods(runs), cells(runs, reps)
     rows = []
     for row in sorted({r.row for r in runs}):
-        stats = {}
+        best = max((c.iqm.point for (r, _), c in stats.items() if r == row), default=None)
+        out = []
         for m in methods:
-            vals = [100 * r.eval_return for r in runs if r.row == row and r.method == m and r.status == "finished"]
-            if vals:
-                stats[m] = (statistics.mean(vals), statistics.stdev(vals) if len(vals) > 1 else 0.0, len(vals))
-        best = max((v[0] for v in stats.values()), default=None)
-        cells = []
-        for m in methods:
-            if m not in stats:
-                cells.append("–")
-                continue
-            mean, sd, n = stats[m]
-            cell = f"{mean:.0f} ± {sd:.0f} ({n})"
-            cells.append(f"**{cell}**" if best is not None and round(mean) == round(best) else cell)
-        rows.append((row, cells))
+            c = stats.get((row, m))
+            if c is None:
+                out.append("–")
+            else:
+                out.append(f"**{c.label()}**" if round(100 * c.iqm.point) == round(100 * best) else c.label())
+        rows.append((row, out))
     return methods, rows
+
+
+def _poi_label(e: Estimate) -> str:
+    return f"{e.point:.2f} [{e.low:.2f}, {e.high:.2f}] {e.verdict}"
 
 
 def _problems(runs: list[Run], expected_seeds: list[int] | None) -> list[str]:
@@ -154,6 +232,13 @@ def _problems(runs: list[Run], expected_seeds: list[int] | None) -> list[str]:
     return out
 
 
+def _curve(r: Run) -> list[tuple[int, float]]:
+    """A run's evaluations; a run evaluated only at its end (``eval.every=0``) is its summary's point."""
+    if r.curve:
+        return r.curve
+    return [(int(r.summary.get("frames", 0)), float(r.eval_return))] if r.status == "finished" else []
+
+
 def _curves(runs: list[Run], path: Path) -> None:
     import matplotlib
 
@@ -164,7 +249,8 @@ def _curves(runs: list[Run], path: Path) -> None:
     fig, axes = plt.subplots(1, len(rows), figsize=(5 * len(rows), 3.5), squeeze=False)
     for ax, row in zip(axes[0], rows):
         for m in _methods(runs):
-            curves = [r.curve for r in runs if r.row == row and r.method == m and r.status == "finished" and r.curve]
+            curves = [_curve(r) for r in runs if r.row == row and r.method == m and r.status == "finished"]
+            curves = [c for c in curves if c]
             if not curves:
                 continue
             frames = sorted({f for c in curves for f, _ in c})
@@ -172,7 +258,7 @@ def _curves(runs: list[Run], path: Path) -> None:
             pts = [(f, [v for v in vs if v is not None]) for f, vs in zip(frames, at)]
             xs = [f for f, vs in pts if vs]
             mean = [statistics.mean(vs) for _, vs in pts if vs]
-            ax.plot(xs, mean, label=f"{TITLES.get(m, m)} ({len(curves)})")
+            ax.plot(xs, mean, marker="o" if len(xs) == 1 else None, label=f"{TITLES.get(m, m)} ({len(curves)})")
             ax.fill_between(xs, [min(vs) for _, vs in pts if vs], [max(vs) for _, vs in pts if vs], alpha=0.2)
         ax.set_title(row)
         ax.set_xlabel("frames")
@@ -183,43 +269,79 @@ def _curves(runs: list[Run], path: Path) -> None:
     plt.close(fig)
 
 
-def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, command: str = "") -> list[str]:
-    """Writes ``out.md``, ``out.csv`` and ``out_curves.png``; returns the problems it names."""
+def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, command: str = "",
+          reps: int = DEFAULT_REPS) -> list[str]:
+    """Writes ``out.md``, ``out.csv``, ``out_curves.png`` and ``out_profiles.png``; returns the
+    problems it names."""
     if not runs:
         raise ValueError("no run directory (with .hydra/config.yaml) below the given directories")
-    methods, rows = table(runs)
+    methods, rows = table(runs, reps)
+    stats, pois = cells(runs, reps), improvements(runs, reps)
+    over_rows, over = overall(runs)
+    if len(over_rows) > 1:
+        for m, a in over.items():
+            stats[(ALL_ROWS, m)] = _cell(a, reps)
+            if m != REFERENCE and REFERENCE in over:
+                pois[(ALL_ROWS, m)] = improvement(over[REFERENCE], a, reps=reps)
     problems = _problems(runs, expected_seeds)
     out.parent.mkdir(parents=True, exist_ok=True)
     header = ["row", *[TITLES.get(m, m) for m in methods]]
-    md = ["# Final evaluation return ×100, mean ± std over finished seeds (n)", "",
+    md = ["# Final evaluation return ×100: IQM [95% CI] · mean ± std (n seeds)", "",
           f"Command: `{command}`" if command else "", "",
+          f"Finished seeds only; the interquartile mean with its stratified-bootstrap interval ({reps} replications, "
+          "rliable); the best IQM of a row in bold.", "",
           "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    md += [f"| {row} | " + " | ".join(cells) + " |" for row, cells in rows]
+    md += [f"| {row} | " + " | ".join(cells_) + " |" for row, cells_ in rows]
+    if len(over_rows) > 1:
+        k = next(iter(over.values())).shape[0]
+        md += [f"| {ALL_ROWS} ({len(over_rows)} rows × {k} seeds) | "
+               + " | ".join(stats[(ALL_ROWS, m)].label() for m in methods) + " |"]
+    others = [m for m in methods if m != REFERENCE]
+    if pois:
+        md += ["", f"## Probability of improvement of {TITLES[REFERENCE]} over each method [95% CI]", "",
+               "\"better\" where the interval lies above 0.5, \"worse\" where below, \"not separated\" otherwise.", "",
+               "| row | " + " | ".join(TITLES.get(m, m) for m in others) + " |", "|" + "---|" * (len(others) + 1)]
+        for row in sorted({r for r, _ in pois}, key=lambda r: (r == ALL_ROWS, r)):
+            md += [f"| {row} | " + " | ".join(_poi_label(pois[(row, m)]) if (row, m) in pois else "–"
+                                             for m in others) + " |"]
     if problems:
         md += ["", "Not in the table:", *problems]
     (out.parent / f"{out.name}.md").write_text("\n".join(md) + "\n")
     with open(out.parent / f"{out.name}.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(header)
-        for row, cells in rows:
-            w.writerow([row, *[c.replace("**", "") for c in cells]])
+        w.writerow(["row", "method", "n", "mean", "std", "iqm", "iqm_low", "iqm_high", "poi", "poi_low", "poi_high"])
+        for (row, m), c in stats.items():
+            p = pois.get((row, m))
+            w.writerow([row, m, c.n, c.mean, c.std, c.iqm.point, c.iqm.low, c.iqm.high,
+                        *((p.point, p.low, p.high) if p else ("", "", ""))])
     _curves(runs, out.parent / f"{out.name}_curves.png")
+    if over:
+        title = ", ".join(over_rows) if len(over_rows) <= 3 else f"{len(over_rows)} rows"
+        performance_profiles({TITLES.get(m, m): a for m, a in over.items()}, out.parent / f"{out.name}_profiles.png",
+                             title=title, reps=reps)
     return problems
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="vacerl-aggregate", description=__doc__.splitlines()[0])
     p.add_argument("dirs", nargs="+", type=Path, help="multirun (or run) directories")
-    p.add_argument("--out", type=Path, default=Path("aggregate"), help="output path without extension")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output path without extension (default: <first dir>_aggregate beside it)")
     p.add_argument("--expected-seeds", type=int, nargs="*", default=None, help="name the seeds that are missing")
+    p.add_argument("--reps", type=int, default=DEFAULT_REPS, help="bootstrap replications of every interval")
     args = p.parse_args(argv)
+    if args.reps < 1:
+        p.error(f"--reps must be >= 1, got {args.reps}")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    out = args.out if args.out is not None else args.dirs[0].parent / f"{args.dirs[0].resolve().name}_aggregate"
     runs = collect(args.dirs)
-    problems = write(runs, args.out, args.expected_seeds, "vacerl-aggregate " + " ".join(map(str, args.dirs)))
+    problems = write(runs, out, args.expected_seeds, "vacerl-aggregate " + " ".join(map(str, args.dirs)), args.reps)
     for line in problems:
         log.warning("%s", line)
-    log.info("%d runs (%d finished): %s.md, .csv, _curves.png", len(runs),
-             sum(r.status == "finished" for r in runs), args.out)
+    for d in args.dirs:
+        below = [r for r in runs if Path(d).resolve() in r.path.resolve().parents]
+        log.info("%s: %d runs (%d finished)", d, len(below), sum(r.status == "finished" for r in below))
+    log.info("wrote %s.md, .csv, _curves.png, _profiles.png", out)
     return 0
 
 
