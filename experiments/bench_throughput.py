@@ -25,6 +25,7 @@ which costs more than the transform itself.
     python experiments/bench_throughput.py --step-cost --tasks FL-4x4 MG-2
     python experiments/bench_throughput.py --count-table
     python experiments/bench_throughput.py --update --tasks FL-4x4 MG-2 MH-2
+    python experiments/bench_throughput.py --tasks MH-2 --minihack-obs-key glyphs_crop
 
 ``--update`` times ``PPOUpdater.update`` alone (2 epochs over 16 x 128 frames) eager against
 ``compile=True``, interleaved, and prints the ratio and the first (compiling) call's time.
@@ -56,8 +57,8 @@ from vacerl_rl.transforms import CausalRewardTransform, SimHashCountTransform
 log = logging.getLogger("bench_throughput")
 
 
-def raw_env_fps(task: str, frames: int) -> float:
-    env = make_gym_env(task)
+def raw_env_fps(task: str, frames: int, obs_key: str = "pixel_crop") -> float:
+    env = make_gym_env(task, minihack_obs_key=obs_key)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     n = env.action_space.n
@@ -69,16 +70,17 @@ def raw_env_fps(task: str, frames: int) -> float:
     return frames / (time.perf_counter() - t0)
 
 
-def ours_fps(task: str, frames: int, num_envs: int, compile: str = "long") -> float:
+def ours_fps(task: str, frames: int, num_envs: int, compile: str = "long", obs_key: str = "pixel_crop") -> float:
     """The training loop's agent (``exploration=none``) over ``frames`` after one warm-up batch of
     2,048 frames (which compiles the update where ``algo.compile`` is on): a long run's speed."""
     n_steps = 2048 // num_envs
     if compile == "long":  # what a long run resolves algo.compile=null to
-        compile = str(resolve_compile(PPOConfig(), TASKS[task].obs_kind, 10 ** 9)).lower()
+        compile = str(resolve_compile(PPOConfig(), TASKS[task].obs_kind_for(obs_key), 10 ** 9)).lower()
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose(config_name="config", overrides=[
             f"task={task}", f"frames={frames + 2048}", "eval.episodes=1", "logger.progress=false", "exploration=none",
-            f"algo.num_envs={num_envs}", f"algo.n_steps={n_steps}", f"algo.compile={compile}"])
+            f"algo.num_envs={num_envs}", f"algo.n_steps={n_steps}", f"algo.compile={compile}",
+            f"task.minihack_obs_key={obs_key}"])
     with tempfile.TemporaryDirectory() as d:
         agent = TrainLoop(cfg, d).agent
         agent.start()
@@ -167,7 +169,7 @@ def step_cost_us(task: str, M: int, once_per_episode: bool = False, steps: int =
     return (time.perf_counter() - t0) / (reps * steps) * 1e6
 
 
-def sb3_model(task: str, num_envs: int = 1):
+def sb3_model(task: str, num_envs: int = 1, obs_key: str = "pixel_crop"):
     """SB3's PPO with this project's networks on ``num_envs`` envs (n_steps ``2048 / num_envs``)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.logger import Logger
@@ -183,8 +185,8 @@ def sb3_model(task: str, num_envs: int = 1):
         def forward(self, obs: torch.Tensor) -> torch.Tensor:
             return self.enc(obs)
 
-    env = DummyVecEnv([lambda: make_gym_env(task)] * num_envs)
-    policy_kwargs = dict(features_extractor_class=Encoder, features_extractor_kwargs=dict(kind=TASKS[task].obs_kind),
+    env = DummyVecEnv([lambda: make_gym_env(task, minihack_obs_key=obs_key)] * num_envs)
+    policy_kwargs = dict(features_extractor_class=Encoder, features_extractor_kwargs=dict(kind=TASKS[task].obs_kind_for(obs_key)),
                          share_features_extractor=False, net_arch=dict(pi=[64, 64], vf=[64, 64]))
     model = PPO("MlpPolicy", env, n_steps=2048 // num_envs, ent_coef=0.001, seed=0, device="cpu", verbose=0,
                 policy_kwargs=policy_kwargs)
@@ -192,9 +194,9 @@ def sb3_model(task: str, num_envs: int = 1):
     return model
 
 
-def sb3_fps(task: str, frames: int, num_envs: int = 1) -> float:
+def sb3_fps(task: str, frames: int, num_envs: int = 1, obs_key: str = "pixel_crop") -> float:
     """SB3's ``learn`` over ``frames`` after one warm-up rollout and update of 2,048 frames."""
-    model = sb3_model(task, num_envs)
+    model = sb3_model(task, num_envs, obs_key)
     model.learn(total_timesteps=2048)
     t0 = time.perf_counter()
     model.learn(total_timesteps=frames, reset_num_timesteps=False)
@@ -223,6 +225,7 @@ def main() -> None:
     p.add_argument("--reps", type=int, default=3, help="interleaved repetitions (medians are printed)")
     p.add_argument("--compile", choices=["long", "true", "false"], default="long",
                    help="algo.compile of ours (long: what a run of 100k frames or more resolves null to)")
+    p.add_argument("--minihack-obs-key", default="pixel_crop", help="task.minihack_obs_key of the MiniHack tasks")
     p.add_argument("--transform", action="store_true", help="measure CausalRewardTransform's cost")
     p.add_argument("--M", type=int, nargs="+", default=None, help="nodes per task (default FL 8, MG 70)")
     p.add_argument("--once-per-episode", action="store_true", help="with --transform: a node pays once per episode")
@@ -268,14 +271,15 @@ def main() -> None:
                      with_t / plain)
         return
     for task in args.tasks:
-        a = raw_env_fps(task, 20000)
+        key = args.minihack_obs_key
+        a = raw_env_fps(task, 20000, key)
         runs: dict[tuple[str, int], list[float]] = {}
         for _ in range(args.reps):  # interleaved, so machine noise hits every configuration alike
             for n in args.num_envs:
-                runs.setdefault(("ours", n), []).append(ours_fps(task, args.frames, n, args.compile))
-                runs.setdefault(("sb3", n), []).append(sb3_fps(task, args.frames, n))
+                runs.setdefault(("ours", n), []).append(ours_fps(task, args.frames, n, args.compile, key))
+                runs.setdefault(("sb3", n), []).append(sb3_fps(task, args.frames, n, key))
         med = {k: float(np.median(v)) for k, v in runs.items()}
-        c1 = med[("sb3", 1)] if ("sb3", 1) in med else sb3_fps(task, args.frames, 1)
+        c1 = med[("sb3", 1)] if ("sb3", 1) in med else sb3_fps(task, args.frames, 1, key)
         for n in args.num_envs:
             b, cn = med[("ours", n)], med[("sb3", n)]
             log.info("%-8s num_envs=%-2d raw %7.0f f/s  ours %5.0f f/s  sb3(1 env) %5.0f f/s  sb3(%d envs) %5.0f f/s  "

@@ -262,3 +262,26 @@ def test_minigrid_view_is_drawn_with_minigrid_tiles():
     assert yellow.any()
     empty_tile = img[5 * 8:6 * 8, 0:8].reshape(-1, 3).astype(int)
     assert not ((empty_tile[:, 0] > 200) & (empty_tile[:, 1] > 200) & (empty_tile[:, 2] < 80)).any()
+
+
+
+def test_minihack_symbols_are_unit_codes_whose_cosine_counts_equal_cells():
+    import nle.nethack as nethack
+
+    env = make_env("MH-2", seed=0, minihack_obs_key="glyphs_crop", num_envs=2)
+    check_env_specs(env)
+    codes = gym_env(env).envs[0].get_wrapper_attr("codes")
+    assert codes.shape == (nethack.MAX_GLYPH + 1, 16)
+    td = env.rollout(30, break_when_any_done=False)
+    obs = td["observation"]
+    assert obs.shape == (2, 30, 9, 9, 16) and obs.dtype == torch.float32
+    torch.testing.assert_close(obs.norm(dim=-1), torch.ones(2, 30, 9, 9))  # every cell one unit code
+    # the agent's own glyph sits at the centre of its crop in every step
+    assert torch.equal(obs[..., 4, 4, :], obs[0, 0, 4, 4].expand(2, 30, 16))
+    # the cosine of two views is the share of equal cells, up to the codes' noise
+    views = obs.reshape(60, 81, 16)
+    equal = (views - views[0]).abs().amax(-1).lt(1e-6).float().mean(-1)
+    cos = torch.nn.functional.cosine_similarity(views.reshape(60, -1), views[0].reshape(1, -1), dim=-1)
+    assert (equal < 0.9).sum() >= 10 and (cos - equal).abs().max() < 0.06
+    assert TASKS["MH-2"].obs_kind_for("glyphs_crop") == "grid" and TASKS["MG-2"].obs_kind_for("glyphs_crop") == "grid"
+    assert TASKS["MH-2"].obs_kind_for("pixel_crop") == "pixels"

@@ -83,7 +83,7 @@ class PPOAgent(Agent):
             raise ValueError(f"schedule.unit={conf.schedule.unit!r} counts HAC episodes; algo=ppo counts "
                              "schedule.head_frames and schedule.rebuild_every in frames (schedule.unit=frames)")
         if conf.algo.compile:  # true without a C++ compiler raises
-            resolve_compile(conf.algo, TASKS[conf.task.id].obs_kind, conf.frames)
+            resolve_compile(conf.algo, TASKS[conf.task.id].obs_kind_for(conf.task.minihack_obs_key), conf.frames)
 
     def __init__(self, conf, generator: torch.Generator) -> None:
         super().__init__(conf, generator)
@@ -95,9 +95,11 @@ class PPOAgent(Agent):
         self.eval_env = self._make_env(conf.seed + EVAL_SEED_OFFSET)
         self.n_actions = int(self.env.action_spec.space.n)
         self.obs_shape = tuple(self.env.observation_spec["observation"].shape[len(self.env.batch_size):])
-        self.actor, self.critic = make_ppo_models(self.env, self.spec.obs_kind, self.cfg.hidden)
+        #: the observation's encoder kind (MiniHack's depends on ``task.minihack_obs_key``)
+        self.obs_kind = self.spec.obs_kind_for(conf.task.minihack_obs_key)
+        self.actor, self.critic = make_ppo_models(self.env, self.obs_kind, self.cfg.hidden)
         self.updater = PPOUpdater(self.actor, self.critic, self.cfg, generator=generator,
-                                  compile=resolve_compile(self.cfg, self.spec.obs_kind, conf.frames))
+                                  compile=resolve_compile(self.cfg, self.obs_kind, conf.frames))
         #: frames collected so far
         self.frames = 0
         #: frames collected with a random policy and no update before PPO trains (set by :meth:`attach`)
@@ -120,7 +122,7 @@ class PPOAgent(Agent):
         conf = self.conf
         causal = conf.causal
         names = list(causal.action_names) or task_action_names(self.spec.family, self.n_actions, conf.task.noisy_tv)
-        return RunContext(obs_kind=self.spec.obs_kind, obs_shape=self.obs_shape, n_actions=self.n_actions,
+        return RunContext(obs_kind=self.obs_kind, obs_shape=self.obs_shape, n_actions=self.n_actions,
                           max_steps=self.max_steps, seed=conf.seed, generator=self.generator,
                           causal=dataclasses.replace(causal, mode=causal.mode or self.spec.step_match,
                                                      action_names=names),

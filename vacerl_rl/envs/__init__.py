@@ -4,6 +4,7 @@ from vacerl_rl.envs.minigrid_layouts import BlockedRoomsEnv, KeyCorridorUnitRewa
 from vacerl_rl.envs.registry import (
     ACTION_NAMES,
     MINIGRID_ACTIONS,
+    MINIHACK_SYMBOLIC_KEYS,
     TASKS,
     TaskSpec,
     make_env,
@@ -17,6 +18,7 @@ __all__ = [
     "BlockedRoomsEnv",
     "KeyCorridorUnitRewardEnv",
     "MINIGRID_ACTIONS",
+    "MINIHACK_SYMBOLIC_KEYS",
     "NoisyTVWrapper",
     "TASKS",
     "TaskSpec",

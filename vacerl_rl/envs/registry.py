@@ -27,6 +27,7 @@ from vacerl_rl.envs.wrappers import (
     OneHotObservation,
     RestrictActions,
     SuccessInfo,
+    SymbolCodes,
 )
 
 __all__ = ["TaskSpec", "TASKS", "make_env", "make_gym_env", "MINIGRID_ACTIONS", "ACTION_NAMES", "task_action_names"]
@@ -44,6 +45,9 @@ ACTION_NAMES = {
 #: cosine of the observations under the same action, Fetch's continuous steps by the cosine of the
 #: whole step vectors
 STEP_MATCH = {"frozenlake": "exact", "minigrid": "obs_cos", "minihack": "obs_cos", "fetch": "step_cos"}
+#: MiniHack's symbolic observations (NLE ids per map cell), observed through :class:`SymbolCodes`
+MINIHACK_SYMBOLIC_KEYS = ("glyphs", "glyphs_crop", "chars", "chars_crop", "colors", "colors_crop",
+                          "specials", "specials_crop")
 
 
 @dataclass(frozen=True)
@@ -55,7 +59,8 @@ class TaskSpec:
         family: ``"frozenlake" | "minihack" | "minigrid" | "fetch"``.
         max_steps: episode length limit.
         obs_kind: ``"vector"`` (flat float), ``"grid"`` (7×7×3 MiniGrid view), ``"pixels"``
-            (H×W×3 image scaled to [0, 1]) or ``"goal"`` (Fetch dict observation).
+            (H×W×3 image scaled to [0, 1]) or ``"goal"`` (Fetch dict observation); MiniHack's
+            depends on its observation key (:meth:`obs_kind_for`).
         source: the underlying gymnasium id or layout name.
     """
 
@@ -74,6 +79,20 @@ class TaskSpec:
     def step_match(self) -> str:
         """The discovery stage's ``causal.mode`` for this task when the config leaves it unset."""
         return STEP_MATCH[self.family]
+
+    def obs_kind_for(self, minihack_obs_key: str = "pixel_crop") -> str:
+        """:attr:`obs_kind` with MiniHack's observation key: ``"grid"`` for a symbolic key
+        (:data:`MINIHACK_SYMBOLIC_KEYS`, an ``H×W×16`` view of :class:`SymbolCodes`), ``"pixels"``
+        for an image; other families ignore the key.
+
+        Examples:
+            >>> TASKS["MH-2"].obs_kind_for("glyphs_crop"), TASKS["MH-2"].obs_kind_for("pixel_crop")
+            ('grid', 'pixels')
+        """
+        if self.family != "minihack":
+            return self.obs_kind
+        return "grid" if minihack_obs_key in MINIHACK_SYMBOLIC_KEYS else "pixels"
+
 
 
 def task_action_names(family: str, n_actions: int, noisy_tv: bool) -> list[str]:
@@ -161,7 +180,9 @@ def make_gym_env(
     Args:
         task: a key of :data:`TASKS`.
         noisy_tv: add the "watch TV" action (discrete tasks only).
-        minihack_obs_key: the MiniHack observation key used as pixels.
+        minihack_obs_key: the MiniHack observation: an image (``pixel_crop``, downsampled and
+            scaled to [0, 1]) or a symbolic key of :data:`MINIHACK_SYMBOLIC_KEYS` (each id a fixed
+            unit code, :class:`~vacerl_rl.envs.wrappers.SymbolCodes`).
         downsample: stride of the MiniHack image downsampling.
         max_steps: override the task's episode length.
 
@@ -181,9 +202,12 @@ def make_gym_env(
 
         env = gym.make(spec.source, observation_keys=(minihack_obs_key,), penalty_step=0.0, max_episode_steps=limit)
         env = _SelectKey(env, minihack_obs_key)
-        if downsample > 1:
-            env = DownsampleImage(env, downsample)
-        env = FloatObservation(env, scale=1.0 / 255.0)
+        if minihack_obs_key in MINIHACK_SYMBOLIC_KEYS:
+            env = SymbolCodes(env)
+        else:
+            if downsample > 1:
+                env = DownsampleImage(env, downsample)
+            env = FloatObservation(env, scale=1.0 / 255.0)
     elif spec.family == "fetch":
         import gymnasium_robotics
 
@@ -225,7 +249,7 @@ def make_env(
         seed: seed of the env (maps, noise). ``None`` leaves it unseeded.
         noisy_tv: add the Noisy-TV action (docs/design.md, "Tasks").
         device: device of the env's tensors.
-        minihack_obs_key: MiniHack observation used as pixels.
+        minihack_obs_key: MiniHack observation (see :func:`make_gym_env`).
         downsample: MiniHack image stride.
         max_steps: override the episode length.
         transforms: extra torchrl transforms appended after the standard ones (an exploration

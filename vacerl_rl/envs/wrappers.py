@@ -15,6 +15,7 @@ __all__ = [
     "OneHotObservation",
     "FloatObservation",
     "DownsampleImage",
+    "SymbolCodes",
     "RestrictActions",
     "NoisyTVWrapper",
     "SuccessInfo",
@@ -65,6 +66,41 @@ class DownsampleImage(gym.ObservationWrapper):
     def observation(self, observation: np.ndarray) -> np.ndarray:
         f = self.factor
         return np.ascontiguousarray(observation[::f, ::f])
+
+
+class SymbolCodes(gym.ObservationWrapper):
+    """Replaces each id of an ``H×W`` symbolic observation (MiniHack's glyphs, chars, colours) by a
+    fixed random unit vector of ``dim`` values: an ``H×W×dim`` float32 view.
+
+    One-hot over NLE's 5,977 glyph ids would be too wide and raw ids have no geometry (two views
+    that share the floor's id have a cosine near 1 whatever else differs, so SimHash and
+    ``is_sim`` lump them together). With unit codes drawn once (the same for every env and run),
+    the cosine of two views is the share of cells that hold the same id, up to noise of about
+    ``1 / sqrt(dim)`` per differing cell; the policy reads the view as MiniGrid's CNN reads a grid.
+
+    Args:
+        env: an env whose observation is an integer ``Box`` of shape ``H×W``.
+        dim: values per code.
+        seed: seed of the code table.
+
+    Examples:
+        >>> from vacerl_rl.envs import make_gym_env
+        >>> env = make_gym_env("MH-1", minihack_obs_key="glyphs_crop")
+        >>> env.observation_space.shape
+        (9, 9, 16)
+    """
+
+    def __init__(self, env: gym.Env, dim: int = 16, seed: int = 0) -> None:
+        super().__init__(env)
+        space = env.observation_space
+        if not (isinstance(space, gym.spaces.Box) and len(space.shape) == 2 and np.issubdtype(space.dtype, np.integer)):
+            raise TypeError(f"SymbolCodes needs an integer H×W observation, got {space}")
+        codes = np.random.default_rng(seed).standard_normal((int(space.high.max()) + 1, dim))
+        self.codes = (codes / np.linalg.norm(codes, axis=1, keepdims=True)).astype(np.float32)
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(*space.shape, dim), dtype=np.float32)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        return self.codes[observation]
 
 
 class RestrictActions(gym.ActionWrapper):
