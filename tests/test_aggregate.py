@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 from vacerl_rl.aggregate import collect, main, method_label, table
 
 
-def _run(root, name, method, seed, ret=None, status="finished", extra=None, task="FL-4x4"):
+def _run(root, name, method, seed, ret=None, status="finished", extra=None, task="FL-4x4", both=None):
     d = root / name
     (d / ".hydra").mkdir(parents=True)
     cfg = {"task": {"id": task, "noisy_tv": False}, "algo": {"n_steps": 256, "num_envs": 1},
@@ -20,7 +20,8 @@ def _run(root, name, method, seed, ret=None, status="finished", extra=None, task
         (d / "metrics.csv").write_text("frames,eval_return,eval_success,fps,train_success_episodes\n"
                                        f"512,0.1,0.1,100,0\n1024,{ret or 0.2},{ret or 0.2},100,1\n")
     if status == "finished":
-        (d / "summary.json").write_text(json.dumps({"eval_return": ret, "frames": 1024}))
+        kinds = {} if both is None else {"eval_return_greedy": both[0], "eval_return_stochastic": both[1]}
+        (d / "summary.json").write_text(json.dumps({"eval_return": ret, "frames": 1024, **kinds}))
     if status == "unfinished":
         (d / "checkpoint.pt").write_bytes(b"")
 
@@ -36,7 +37,8 @@ def test_table_means_finished_seeds_only_and_names_the_rest(tmp_path):
     runs = collect([mr])
     assert sorted(r.status for r in runs) == ["failed", "finished", "finished", "finished", "unfinished"]
     assert {r.seed: r.summary.get("eval_return") for r in runs if r.method == "none"} == {0: 0.5, 1: 0.7}
-    methods, rows = table(runs)
+    methods, rows = table(runs, kind="stochastic")  # runs with one evaluation: the configured one
+    assert table(runs, kind="greedy")[1][0][1] == ["–", "–", "–"]
     assert methods == ["none", "count", "vacerl"]
     (row, cells), = rows
     assert row == "FL-4x4, n_steps 256"
@@ -47,8 +49,8 @@ def test_table_means_finished_seeds_only_and_names_the_rest(tmp_path):
     assert "missing: FL-4x4, n_steps 256, vacerl, seed 1" in md
     with open(tmp_path / "agg.csv") as f:
         lines = list(csv.DictReader(f))
-    assert [(r["method"], int(r["n"]), float(r["mean"]), float(r["iqm"])) for r in lines] == [
-        ("none", 2, 0.6, 0.6), ("count", 1, 0.9, 0.9)]
+    assert [(r["eval"], r["method"], int(r["n"]), float(r["mean"]), float(r["iqm"])) for r in lines] == [
+        ("stochastic", "none", 2, 0.6, 0.6), ("stochastic", "count", 1, 0.9, 0.9)]
     assert (tmp_path / "agg_curves.png").stat().st_size > 1000
 
 
@@ -93,10 +95,15 @@ def test_statistics_are_rliables_on_the_same_scores(tmp_path):
             n = 5 if (task, m) != ("MG-1", "count") else 4  # rows are cut to their fewest seeds over rows
             scores[(task, m)] = _scores(7 * t + len(m), n, p)
             for seed, v in enumerate(scores[(task, m)]):
-                _run(mr, f"{task}_{m}_{seed}", m, seed, v, task=task, extra=VACERL if m == "vacerl" else None)
+                _run(mr, f"{task}_{m}_{seed}", m, seed, v / 2, task=task, extra=VACERL if m == "vacerl" else None,
+                     both=(v, v / 2))
     assert main([str(mr), "--reps", "300"]) == 0
     with open(tmp_path / "mr_aggregate.csv") as f:  # --out defaults beside the input directory
-        got = {(r["row"], r["method"]): r for r in csv.DictReader(f)}
+        lines = list(csv.DictReader(f))
+    got = {(r["row"], r["method"]): r for r in lines if r["eval"] == "greedy"}
+    sampled = {(r["row"], r["method"]): r for r in lines if r["eval"] == "stochastic"}
+    assert float(sampled[("MG-1, n_steps 256", "vacerl")]["mean"]) == pytest.approx(
+        float(got[("MG-1, n_steps 256", "vacerl")]["mean"]) / 2)
     assert (tmp_path / "mr_aggregate_profiles.png").stat().st_size > 1000
 
     def rl_iqm(a):

@@ -196,3 +196,27 @@ def test_a_missing_extra_logger_names_its_install(tmp_path, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_tensorboard)
     with pytest.raises(ImportError, match=r"pip install 'vacerl_rl\[tensorboard\]'"):
         TrainLoop(_cfg(["exploration=none", "logger=tensorboard"]), tmp_path / "run")
+
+
+def test_ppo_evaluates_greedily_and_sampled_on_the_same_episodes(tmp_path):
+    """Both evaluations every time; the sampled one is what it is without the greedy twin beside it."""
+    from vacerl_rl.agents import EVAL_SEED_OFFSET
+    from vacerl_rl.envs import make_env
+    from vacerl_rl.evaluation import evaluate_policy
+
+    cfg = _cfg(["task=MG-1", "frames=512", "algo.n_steps=256", "exploration=none"])
+    agent = TrainLoop(cfg, tmp_path).agent
+    torch.manual_seed(3)
+    ev = agent.evaluate(4)
+    alone = make_env("MG-1", seed=cfg.seed + EVAL_SEED_OFFSET, episode_stats=False)
+    torch.manual_seed(3)
+    want = evaluate_policy(alone, agent.actor, 4, agent.max_steps)
+    assert (ev["eval_return_stochastic"], ev["eval_success_stochastic"]) == (want["eval_return"], want["eval_success"])
+    assert (ev["eval_return"], ev["eval_success"]) == (want["eval_return"], want["eval_success"])  # the default
+    greedy = evaluate_policy(make_env("MG-1", seed=cfg.seed + EVAL_SEED_OFFSET, episode_stats=False), agent.actor, 4,
+                             agent.max_steps, deterministic=True)
+    assert (ev["eval_return_greedy"], ev["eval_success_greedy"]) == (greedy["eval_return"], greedy["eval_success"])
+    agent.conf.eval.deterministic = True
+    ev = agent.evaluate(4)
+    assert ev["eval_success"] == ev["eval_success_greedy"]
+    agent.shutdown()

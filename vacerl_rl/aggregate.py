@@ -6,14 +6,16 @@
 Every directory below the given ones that holds ``.hydra/config.yaml`` is a run. A run is
 *finished* when it has ``summary.json`` without ``"interrupted"``, *unfinished* when it has a
 checkpoint or metrics but no final summary, and *failed* otherwise. Only finished runs enter the
-table: final evaluation return ×100 per row and method as the interquartile mean with its 95%
+tables, one per evaluation (greedy, the policy's mode and the scale of the paper's Table 1, then
+sampled; a run from before both were logged counts under the one it was configured with): final
+evaluation return ×100 per row and method as the interquartile mean with its 95%
 stratified-bootstrap interval, ``IQM [low, high]``, beside ``mean ± std (n seeds)``, the best IQM of a
 row in bold; then the probability that VACERL improves on each other method, with its interval and
 "better", "worse" or "not separated" (:mod:`vacerl_rl.stats`, rliable), per row and over the rows
 that every method ran (each row cut to the fewest seeds any method has there). Unfinished and failed
 runs are named, and with ``--expected-seeds`` so are the missing ones.
 
-Writes ``<out>.md``; ``<out>.csv`` (one line per row and method: ``n``, ``mean``, ``std``, ``iqm``,
+Writes ``<out>.md``; ``<out>.csv`` (one line per evaluation, row and method: ``n``, ``mean``, ``std``, ``iqm``,
 ``iqm_low``, ``iqm_high`` and VACERL's ``poi``, ``poi_low``, ``poi_high`` over that method, as numbers
 in [0, 1]); ``<out>_curves.png`` (eval return against frames, mean and min-max band over finished
 seeds, one panel per row; a run evaluated only at its end is a marker) and ``<out>_profiles.png``
@@ -48,6 +50,12 @@ METHOD_ORDER = ["none", "count", "rnd", "attention", "cai", "vacerl"]
 REFERENCE = "vacerl"
 #: the row label of the statistics over rows
 ALL_ROWS = "all rows"
+#: the evaluations, each a table of its own: the policy's mode (the scale of the paper's Table 1) and sampled
+EVALS = ("greedy", "stochastic")
+EVAL_TITLES = {"greedy": "greedy evaluation (the policy's mode; the paper's scale)",
+               "stochastic": "sampled evaluation (actions drawn from the policy)"}
+#: agents that always evaluate without noise
+GREEDY_ALGOS = ("hac", "ddpg_her")
 TITLES = {"none": "PPO", "count": "Count", "rnd": "RND", "attention": "ATTENTION", "cai": "CAI", "vacerl": "VACERL"}
 
 
@@ -99,6 +107,8 @@ class Run:
     eval_return: float | None = None
     curve: list[tuple[int, float]] = field(default_factory=list)
     summary: dict = field(default_factory=dict)  # summary.json as written (empty when there is none)
+    #: final eval return by evaluation (``greedy``, ``stochastic``), those the run has
+    returns: dict[str, float] = field(default_factory=dict)
 
 
 def _read_run(path: Path) -> Run:
@@ -116,7 +126,13 @@ def _read_run(path: Path) -> Run:
         status, value = "unfinished", None
     else:
         status, value = "failed", None
-    return Run(path, row_label(cfg), method_label(cfg), int(cfg.seed), status, value, curve, s)
+    returns = {}
+    if status == "finished":
+        returns = {k: float(s[f"eval_return_{k}"]) for k in EVALS if f"eval_return_{k}" in s}
+        if not returns:  # a run from before both were logged: the configured one
+            greedy = cfg.get("eval", {}).get("deterministic", False) or cfg.get("algo", {}).get("name") in GREEDY_ALGOS
+            returns = {"greedy" if greedy else "stochastic": value}
+    return Run(path, row_label(cfg), method_label(cfg), int(cfg.seed), status, value, curve, s, returns)
 
 
 def collect(dirs: list[Path]) -> list[Run]:
@@ -137,9 +153,9 @@ def _methods(runs: list[Run]) -> list[str]:
     return [m for m in METHOD_ORDER if m in seen] + sorted(seen - set(METHOD_ORDER))
 
 
-def _scores(runs: list[Run], row: str, method: str) -> list[float]:
-    """Final eval returns of the finished seeds of one cell, in seed order."""
-    done = sorted((r.seed, r.eval_return) for r in runs if r.row == row and r.method == method and r.status == "finished")
+def _scores(runs: list[Run], row: str, method: str, kind: str) -> list[float]:
+    """Final ``kind`` eval returns of the finished seeds of one cell, in seed order."""
+    done = sorted((r.seed, r.returns[kind]) for r in runs if r.row == row and r.method == method and kind in r.returns)
     return [v for _, v in done]
 
 
@@ -164,46 +180,46 @@ def _cell(values: np.ndarray, reps: int) -> Cell:
                 iqm_interval(values, reps=reps))
 
 
-def cells(runs: list[Run], reps: int = DEFAULT_REPS) -> dict[tuple[str, str], Cell]:
-    """``{(row, method): Cell}`` for every cell with a finished seed."""
+def cells(runs: list[Run], reps: int = DEFAULT_REPS, kind: str = "greedy") -> dict[tuple[str, str], Cell]:
+    """``{(row, method): Cell}`` of the ``kind`` evaluation for every cell with a finished seed."""
     out = {}
     for row in sorted({r.row for r in runs}):
         for m in _methods(runs):
-            vals = _scores(runs, row, m)
+            vals = _scores(runs, row, m, kind)
             if vals:
                 out[(row, m)] = _cell(np.array(vals)[:, None], reps)
     return out
 
 
-def improvements(runs: list[Run], reps: int = DEFAULT_REPS) -> dict[tuple[str, str], Estimate]:
-    """``{(row, method): P(VACERL > method)}`` on every row where both have finished seeds."""
+def improvements(runs: list[Run], reps: int = DEFAULT_REPS, kind: str = "greedy") -> dict[tuple[str, str], Estimate]:
+    """``{(row, method): P(VACERL > method)}`` of the ``kind`` evaluation on every row where both
+    have finished seeds."""
     out = {}
     for row in sorted({r.row for r in runs}):
-        ref = _scores(runs, row, REFERENCE)
+        ref = _scores(runs, row, REFERENCE, kind)
         for m in _methods(runs):
-            other = _scores(runs, row, m)
+            other = _scores(runs, row, m, kind)
             if m != REFERENCE and ref and other:
                 out[(row, m)] = improvement(np.array(ref)[:, None], np.array(other)[:, None], reps=reps)
     return out
 
 
-def overall(runs: list[Run]) -> tuple[list[str], dict[str, np.ndarray]]:
+def overall(runs: list[Run], kind: str = "greedy") -> tuple[list[str], dict[str, np.ndarray]]:
     """``(rows, {method: [seeds, rows] scores})`` over the rows where every method has a finished
     seed, each row cut to its fewest seeds (the first by seed number), so that the arrays are the
     rectangles rliable's stratified bootstrap needs; ``([], {})`` when no row has every method."""
     methods = _methods(runs)
-    rows = [row for row in sorted({r.row for r in runs}) if all(_scores(runs, row, m) for m in methods)]
+    rows = [row for row in sorted({r.row for r in runs}) if all(_scores(runs, row, m, kind) for m in methods)]
     if not rows:
         return [], {}
-    n = {row: min(len(_scores(runs, row, m)) for m in methods) for row in rows}
-    k = min(n.values())
-    return rows, {m: np.array([_scores(runs, row, m)[:k] for row in rows]).T for m in methods}
+    k = min(len(_scores(runs, row, m, kind)) for m in methods for row in rows)
+    return rows, {m: np.array([_scores(runs, row, m, kind)[:k] for row in rows]).T for m in methods}
 
 
-def table(runs: list[Run], reps: int = DEFAULT_REPS) -> tuple[list[str], list[tuple[str, list[str]]]]:
-    """``(columns, rows)``: each row's cells as :meth:`Cell.label`, the best IQM in bold; ``–``
-    where no seed finished."""
-    methods, stats = _methods(runs), cells(runs, reps)
+def table(runs: list[Run], reps: int = DEFAULT_REPS, kind: str = "greedy") -> tuple[list[str], list[tuple[str, list[str]]]]:
+    """``(columns, rows)`` of the ``kind`` evaluation: each row's cells as :meth:`Cell.label`, the
+    best IQM in bold; ``–`` where no seed finished."""
+    methods, stats = _methods(runs), cells(runs, reps, kind)
     rows = []
     for row in sorted({r.row for r in runs}):
         best = max((c.iqm.point for (r, _), c in stats.items() if r == row), default=None)
@@ -269,27 +285,18 @@ def _curves(runs: list[Run], path: Path) -> None:
     plt.close(fig)
 
 
-def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, command: str = "",
-          reps: int = DEFAULT_REPS) -> list[str]:
-    """Writes ``out.md``, ``out.csv``, ``out_curves.png`` and ``out_profiles.png``; returns the
-    problems it names."""
-    if not runs:
-        raise ValueError("no run directory (with .hydra/config.yaml) below the given directories")
-    methods, rows = table(runs, reps)
-    stats, pois = cells(runs, reps), improvements(runs, reps)
-    over_rows, over = overall(runs)
+def _section(runs: list[Run], kind: str, reps: int) -> tuple[list[str], list[list], dict[str, np.ndarray], list[str]]:
+    """The Markdown of one evaluation's tables, its CSV lines and its scores over rows."""
+    methods, rows = table(runs, reps, kind)
+    stats, pois = cells(runs, reps, kind), improvements(runs, reps, kind)
+    over_rows, over = overall(runs, kind)
     if len(over_rows) > 1:
         for m, a in over.items():
             stats[(ALL_ROWS, m)] = _cell(a, reps)
             if m != REFERENCE and REFERENCE in over:
                 pois[(ALL_ROWS, m)] = improvement(over[REFERENCE], a, reps=reps)
-    problems = _problems(runs, expected_seeds)
-    out.parent.mkdir(parents=True, exist_ok=True)
     header = ["row", *[TITLES.get(m, m) for m in methods]]
-    md = ["# Final evaluation return ×100: IQM [95% CI] · mean ± std (n seeds)", "",
-          f"Command: `{command}`" if command else "", "",
-          f"Finished seeds only; the interquartile mean with its stratified-bootstrap interval ({reps} replications, "
-          "rliable); the best IQM of a row in bold.", "",
+    md = [f"## Final eval return ×100, {EVAL_TITLES[kind]}", "",
           "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += [f"| {row} | " + " | ".join(cells_) + " |" for row, cells_ in rows]
     if len(over_rows) > 1:
@@ -298,25 +305,53 @@ def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, c
                + " | ".join(stats[(ALL_ROWS, m)].label() for m in methods) + " |"]
     others = [m for m in methods if m != REFERENCE]
     if pois:
-        md += ["", f"## Probability of improvement of {TITLES[REFERENCE]} over each method [95% CI]", "",
-               "\"better\" where the interval lies above 0.5, \"worse\" where below, \"not separated\" otherwise.", "",
+        md += ["", f"Probability of improvement of {TITLES[REFERENCE]} over each method [95% CI]:", "",
                "| row | " + " | ".join(TITLES.get(m, m) for m in others) + " |", "|" + "---|" * (len(others) + 1)]
         for row in sorted({r for r, _ in pois}, key=lambda r: (r == ALL_ROWS, r)):
             md += [f"| {row} | " + " | ".join(_poi_label(pois[(row, m)]) if (row, m) in pois else "–"
                                              for m in others) + " |"]
+    lines = []
+    for (row, m), c in stats.items():
+        p = pois.get((row, m))
+        lines.append([kind, row, m, c.n, c.mean, c.std, c.iqm.point, c.iqm.low, c.iqm.high,
+                      *((p.point, p.low, p.high) if p else ("", "", ""))])
+    return md + [""], lines, over, over_rows
+
+
+def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, command: str = "",
+          reps: int = DEFAULT_REPS) -> list[str]:
+    """Writes ``out.md``, ``out.csv``, ``out_curves.png`` and ``out_profiles.png``; returns the
+    problems it names."""
+    if not runs:
+        raise ValueError("no run directory (with .hydra/config.yaml) below the given directories")
+    problems = _problems(runs, expected_seeds)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    md = ["# Final evaluation return ×100: IQM [95% CI] · mean ± std (n seeds)", "",
+          f"Command: `{command}`" if command else "", "",
+          f"Finished seeds only; the interquartile mean with its stratified-bootstrap interval ({reps} replications, "
+          "rliable), the best IQM of a row in bold. A probability of improvement is \"better\" where its "
+          "interval lies above 0.5, \"worse\" where below, \"not separated\" otherwise. Over rows: the rows "
+          "every method ran, each cut to the fewest seeds there.", ""]
+    lines, profiles = [], None
+    for kind in EVALS:
+        if any(kind in r.returns for r in runs):
+            sec, sec_lines, over, over_rows = _section(runs, kind, reps)
+            md += sec
+            lines += sec_lines
+            if over and profiles is None:
+                profiles = (kind, over, over_rows)
     if problems:
-        md += ["", "Not in the table:", *problems]
+        md += ["Not in the table:", *problems]
     (out.parent / f"{out.name}.md").write_text("\n".join(md) + "\n")
     with open(out.parent / f"{out.name}.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["row", "method", "n", "mean", "std", "iqm", "iqm_low", "iqm_high", "poi", "poi_low", "poi_high"])
-        for (row, m), c in stats.items():
-            p = pois.get((row, m))
-            w.writerow([row, m, c.n, c.mean, c.std, c.iqm.point, c.iqm.low, c.iqm.high,
-                        *((p.point, p.low, p.high) if p else ("", "", ""))])
+        w.writerow(["eval", "row", "method", "n", "mean", "std", "iqm", "iqm_low", "iqm_high", "poi", "poi_low",
+                    "poi_high"])
+        w.writerows(lines)
     _curves(runs, out.parent / f"{out.name}_curves.png")
-    if over:
-        title = ", ".join(over_rows) if len(over_rows) <= 3 else f"{len(over_rows)} rows"
+    if profiles is not None:
+        kind, over, over_rows = profiles
+        title = (", ".join(over_rows) if len(over_rows) <= 3 else f"{len(over_rows)} rows") + f" ({kind})"
         performance_profiles({TITLES.get(m, m): a for m, a in over.items()}, out.parent / f"{out.name}_profiles.png",
                              title=title, reps=reps)
     return problems

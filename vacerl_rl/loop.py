@@ -42,7 +42,7 @@ from vacerl_rl.config import TrainConfig, to_objects
 from vacerl_rl.evaluation import episode_successes
 from vacerl_rl.exploration import EXPLORATIONS, make_exploration
 
-__all__ = ["TrainLoop", "CHECKPOINT", "CHECKPOINT_FORMAT", "METRIC_FIELDS", "ROUND_FIELDS", "check_run"]
+__all__ = ["TrainLoop", "CHECKPOINT", "CHECKPOINT_FORMAT", "METRIC_FIELDS", "EVAL_KINDS", "ROUND_FIELDS", "check_run"]
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +50,10 @@ CHECKPOINT = "checkpoint.pt"
 #: the layout of ``checkpoint.pt``; a checkpoint of another layout is refused with a message
 CHECKPOINT_FORMAT = 4
 #: the columns of ``metrics.csv``
-METRIC_FIELDS = ["frames", "episodes", "eval_return", "eval_success", "fps", "train_success_episodes"]
+#: ``eval_return``/``eval_success`` are the configured evaluation's; the ``_greedy`` and ``_stochastic``
+#: columns hold both (Fetch's agents act without noise only: their stochastic columns stay empty)
+EVAL_KINDS = [f"eval_{k}_{kind}" for kind in ("greedy", "stochastic") for k in ("return", "success")]
+METRIC_FIELDS = ["frames", "episodes", "eval_return", "eval_success", "fps", "train_success_episodes", *EVAL_KINDS]
 #: the columns of ``rounds.csv``
 ROUND_FIELDS = ["round", "frames", "episodes", "nodes", "edges", "height", "tree_nodes", "discovery_s",
                 "phase1_s", "phase2_s", "phase3_s", "reward_factor", "tf_epochs_run"]
@@ -199,8 +202,11 @@ class TrainLoop:
                "train_success_episodes": self.train_success_episodes}
         self.metrics.append(row)
         self._write_csv(self.run_dir / "metrics.csv", METRIC_FIELDS, self.metrics)
-        self._log_scalars({"eval_return": ev["eval_return"], "eval_success": ev["eval_success"]}, self.frames)
-        log.info("%d frames, %d episodes: eval success %.2f", self.frames, self.episodes, ev["eval_success"])
+        self._log_scalars({k: v for k, v in ev.items() if k in METRIC_FIELDS}, self.frames)
+        both = ", ".join(f"{kind} {ev[f'eval_success_{kind}']:.2f}" for kind in ("greedy", "stochastic")
+                         if f"eval_success_{kind}" in ev)
+        log.info("%d frames, %d episodes: eval success %.2f%s", self.frames, self.episodes, ev["eval_success"],
+                 f" ({both})" if both else "")
         return row
 
     # ------------------------------------------------------------------ checkpoints
@@ -345,7 +351,8 @@ class TrainLoop:
             log.warning("stopped at %d of %d frames; continue with resume=%s", self.frames, conf.frames, self.run_dir)
             return {"interrupted": True, "frames": self.frames, "run_dir": str(self.run_dir)}
         last = self._record_eval(fps)
-        summary = {"eval_return": last["eval_return"], "eval_success": last["eval_success"], "frames": self.frames,
+        summary = {"eval_return": last["eval_return"], "eval_success": last["eval_success"],
+                   **{k: last[k] for k in EVAL_KINDS if k in last}, "frames": self.frames,
                    "episodes": self.episodes, "wall_s": wall, "fps": fps, "seed": conf.seed, "task": conf.task.id,
                    "exploration": conf.exploration.name, "rounds": len(self.rounds), "algo": self.algo_label,
                    "noisy_tv": conf.task.noisy_tv, **self.agent.summary()}

@@ -95,7 +95,8 @@ class Agent:
 
     def evaluate(self, episodes: int) -> dict[str, float]:
         """``eval_return`` and ``eval_success`` over ``episodes`` evaluation episodes
-        (:func:`~vacerl_rl.evaluation.evaluate_episodes`)."""
+        (:func:`~vacerl_rl.evaluation.evaluate_episodes`), and the same as ``eval_*_greedy`` (the
+        policy's mode) and ``eval_*_stochastic`` (sampled) where the agent has them."""
         raise NotImplementedError
 
     def summary(self) -> dict:

@@ -77,8 +77,9 @@ class FetchAgent(Agent):
         return self.learner.update(int(batch.shape[0]))
 
     def evaluate(self, episodes: int) -> dict[str, float]:
-        """The learner without exploration noise on the evaluation env."""
-        return self.learner.evaluate(self.eval_env, episodes)
+        """The learner without exploration noise on the evaluation env (its greedy evaluation)."""
+        ev = self.learner.evaluate(self.eval_env, episodes)
+        return {**ev, "eval_return_greedy": ev["eval_return"], "eval_success_greedy": ev["eval_success"]}
 
     def shutdown(self) -> None:
         self.learner.shutdown()

@@ -93,6 +93,9 @@ class PPOAgent(Agent):
         self.env = self._make_env(conf.seed, self.cfg.num_envs if self.local else 1)
         self.episode_ids = None if self.local else EpisodeIds(self.cfg.num_envs)
         self.eval_env = self._make_env(conf.seed + EVAL_SEED_OFFSET)
+        # the greedy evaluation plays the same evaluation episodes on a twin, so the sampled one's
+        # episodes and random draws stay what they were without it
+        self.greedy_eval_env = self._make_env(conf.seed + EVAL_SEED_OFFSET)
         self.n_actions = int(self.env.action_spec.space.n)
         self.obs_shape = tuple(self.env.observation_spec["observation"].shape[len(self.env.batch_size):])
         #: the observation's encoder kind (MiniHack's depends on ``task.minihack_obs_key``)
@@ -175,9 +178,15 @@ class PPOAgent(Agent):
         return stats
 
     def evaluate(self, episodes: int) -> dict[str, float]:
-        """The policy on the evaluation env, sampled (or its mode with ``eval.deterministic``)."""
-        return evaluate_policy(self.eval_env, self.actor, episodes, self.max_steps,
-                               deterministic=self.conf.eval.deterministic)
+        """The policy on the evaluation episodes both ways: sampled (``eval_*_stochastic``) and by its
+        mode (``eval_*_greedy``, the scale of the paper's Table 1); ``eval_return`` and
+        ``eval_success`` are the sampled ones, or the greedy ones with ``eval.deterministic``."""
+        out = {}
+        for kind, env, det in (("stochastic", self.eval_env, False), ("greedy", self.greedy_eval_env, True)):
+            ev = evaluate_policy(env, self.actor, episodes, self.max_steps, deterministic=det)
+            out.update({f"{k}_{kind}": v for k, v in ev.items()})
+        main = "greedy" if self.conf.eval.deterministic else "stochastic"
+        return {"eval_return": out[f"eval_return_{main}"], "eval_success": out[f"eval_success_{main}"], **out}
 
     def summary(self) -> dict:
         return {"n_steps": self.cfg.n_steps, "num_envs": self.cfg.num_envs, "compiled": self.updater.compiled}
@@ -190,6 +199,7 @@ class PPOAgent(Agent):
     def state_dict(self) -> dict:
         state = {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
                  "ppo": self.updater.state_dict(), "frames": self.frames, "eval_env": pickle_env(self.eval_env),
+                 "greedy_eval_env": pickle_env(self.greedy_eval_env),
                  "collector": None, "carrier": None, "train_env": None, "episode_ids": None}
         if self.local:
             state.update(collector=self.collector.state_dict(), carrier=collector_carrier(self.collector).clone(),
@@ -208,7 +218,8 @@ class PPOAgent(Agent):
         self.updater.load_state_dict(state["ppo"])
         self.frames = int(state["frames"])
         self.start()  # before the envs are restored: it seeds and resets them
-        for env, blob in ((self.env, state["train_env"]), (self.eval_env, state["eval_env"])):
+        for env, blob in ((self.env, state["train_env"]), (self.eval_env, state["eval_env"]),
+                          (self.greedy_eval_env, state.get("greedy_eval_env"))):
             if blob is not None:
                 set_gym_env(env, pickle.loads(blob))
         if self.local:
