@@ -435,3 +435,43 @@ def test_without_the_count_term_every_paying_visit_pays_r_causal():
     td = env.rollout(300, break_when_any_done=False)
     fresh = CausalRewardTransform(g, alpha=0.3, count_term=False)
     assert torch.equal(fresh(td.clone())["next", "intrinsic_reward"], td["next", "intrinsic_reward"])
+
+
+def test_vacerl_pre_tree_count_pays_every_step_until_a_tree_pays_then_hands_over():
+    """exploration.pre_tree=count: before any tree, the reward is the env's plus the SimHash count
+    bonus alpha / sqrt(n); a round whose tree has no node under the goal keeps it; the first tree
+    that pays turns it off, for good and across a checkpoint."""
+    from vacerl_rl.causal import CausalDiscoveryConfig
+    from vacerl_rl.exploration import make_exploration
+    from vacerl_rl.exploration.base import Round, RunContext
+    from vacerl_rl.exploration.vacerl import VACERLConfig
+
+    ctx = RunContext("vector", (16,), 4, 100, 0, torch.Generator(), CausalDiscoveryConfig(mode="exact"))
+    m = make_exploration(VACERLConfig(pre_tree="count", pre_tree_alpha=0.5, once_per_episode=False,
+                                      episode_cap=None, scale=1.0), ctx)
+
+    def reward(cells):
+        obs = torch.stack([OBS[c] for c, _ in cells])
+        act = torch.tensor([a for _, a in cells])
+        n = len(cells)
+        td = TensorDict({"observation": obs, "action": act,
+                         "next": {"reward": torch.zeros(n, 1), "done": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
+        return m.transform(td)["next", "reward"].squeeze(-1)
+
+    walk = [(0, 1), (4, 1), (0, 1)]
+    assert reward(walk).tolist() == pytest.approx([0.5, 0.5, 0.5 / math.sqrt(2)])  # a count bonus, no tree
+    root_only = CausalGraph.from_nodes(fl_step(14, 2)[None], OBS[14][None], torch.tensor([2]),
+                                       torch.tensor([float("inf")]), torch.zeros(1, 1, dtype=torch.bool), "exact", 4)
+    for graph, still_on in ((root_only, True), (chain_graph(), False)):
+        m.rounds.run = lambda index, frames, g=graph: Round({"round": index, "frames": frames}, g)
+        m.round(1, 100)
+        assert m.pre_tree_on is still_on
+    # the causal reward alone: (cell 2, down) is the deepest node; (cell 0, down) pays nothing any more
+    r0 = 0.001 / 3
+    assert reward([(2, 1), (0, 1)]).tolist() == pytest.approx([1 - 2 * r0, 0.0], abs=1e-6)
+    fresh = make_exploration(VACERLConfig(pre_tree="count", pre_tree_alpha=0.5, once_per_episode=False,
+                                          episode_cap=None, scale=1.0), ctx)
+    fresh.load_state_dict(m.state_dict())
+    assert fresh.pre_tree_on is False and fresh._pre_tree_mix.scale == 0.0
+    with pytest.raises(ValueError, match="exploration.pre_tree"):
+        VACERLConfig(pre_tree="rnd")

@@ -62,13 +62,16 @@ TITLES = {"none": "PPO", "count": "Count", "rnd": "RND", "attention": "ATTENTION
 def method_label(cfg: DictConfig) -> str:
     """The column of a run: its exploration name, with VACERL's reward variant when it is not the
     default bounded one (``vacerl_paper``: Eq. 5-6 as written; ``vacerl×s``, ``1/ep``, ``capc`` otherwise),
-    and `` +head`` / `` -head`` when ``schedule.random_head`` was set (``none +head``: PPO alone with the
+    `` pre-count`` with ``exploration.pre_tree=count``, and `` +head`` / `` -head`` when
+    ``schedule.random_head`` was set (``none +head``: PPO alone with the
     random head phase of the methods with rounds).
 
     Runs made before the reward keys moved to the exploration group read them from the causal group.
     """
     head = cfg.get("schedule", {}).get("random_head", None)
-    return _reward_label(cfg) + ("" if head is None else " +head" if head else " -head")
+    pre = cfg.exploration.get("pre_tree", "none") if str(cfg.exploration.name) == "vacerl" else "none"
+    return (_reward_label(cfg) + ("" if pre == "none" else f" pre-{pre}")
+            + ("" if head is None else " +head" if head else " -head"))
 
 
 def _reward_label(cfg: DictConfig) -> str:

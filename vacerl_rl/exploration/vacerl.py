@@ -9,13 +9,19 @@ from typing import Optional
 import torch
 from torchrl.envs.transforms import Compose
 
-from vacerl_rl._checks import check
+from vacerl_rl._checks import check, check_choice
 from vacerl_rl.exploration._discovery import DiscoveryMethod
 from vacerl_rl.exploration.base import ExplorationConfig, Round, RunContext
 from vacerl_rl.exploration.registry import register
-from vacerl_rl.transforms import AddIntrinsicReward, CausalRewardTransform, CausalSubgoalSampler
+from vacerl_rl.transforms import AddIntrinsicReward, CausalRewardTransform, CausalSubgoalSampler, SimHashCountTransform
 
-__all__ = ["VACERLConfig", "VACERLExploration"]
+__all__ = ["VACERLConfig", "VACERLExploration", "PRE_TREE", "PRE_TREE_KEY"]
+
+#: how VACERL explores before its first paying tree: ``none`` (the paper: the env's reward alone) or
+#: ``count`` (the Count baseline's SimHash bonus over every step, handed over to the causal reward)
+PRE_TREE = ("none", "count")
+#: where the pre-tree bonus is written (beside the causal ``intrinsic_reward``)
+PRE_TREE_KEY = "pre_tree_reward"
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +44,11 @@ class VACERLConfig(ExplorationConfig):
         subgoal_fraction: with ``algo=hac``, the share of the upper levels' random subgoals drawn
             from the causal tree (Eq. 7; 0.5 and 0.7 in the paper); the reward settings above
             then do not apply.
+        pre_tree: what rewards exploration before the first tree that pays (one with a node under
+            the goal step): ``none``, the paper's (no node, no bonus), or ``count``, the Count
+            baseline's bonus ``pre_tree_alpha / sqrt(n)`` over every step, off from the round whose
+            tree pays on (docs/design.md, "The reward").
+        pre_tree_alpha: the scale of that count bonus (the Count baseline's 0.001).
     """
 
     name: str = "vacerl"
@@ -48,8 +59,12 @@ class VACERLConfig(ExplorationConfig):
     episode_cap: Optional[float] = 0.9
     count_term: bool = True
     subgoal_fraction: float = 0.5
+    pre_tree: str = "none"
+    pre_tree_alpha: float = 0.001
 
     def __post_init__(self) -> None:
+        check_choice("exploration.pre_tree", self.pre_tree, PRE_TREE)
+        check("exploration.pre_tree_alpha", self.pre_tree_alpha, self.pre_tree_alpha >= 0, "a number >= 0")
         check("exploration.depth_alpha", self.depth_alpha, self.depth_alpha >= 0, "a number >= 0")
         check("exploration.scale", self.scale, self.scale >= 0, "a number >= 0")
         check("exploration.subgoal_fraction", self.subgoal_fraction, 0 <= self.subgoal_fraction <= 1,
@@ -72,8 +87,13 @@ class VACERLExploration(DiscoveryMethod):
 
     def __init__(self, cfg: VACERLConfig, ctx: RunContext) -> None:
         super().__init__(cfg, ctx)
-        self.bonus = None
+        self.bonus = self.pre_tree = None
+        #: whether the pre-tree count bonus still pays (until a round's tree does)
+        self.pre_tree_on = cfg.pre_tree == "count"
         if ctx.goal_space is not None:
+            if cfg.pre_tree != "none":
+                raise ValueError(f"exploration.pre_tree={cfg.pre_tree!r} rewards PPO's steps; algo=hac draws "
+                                 "subgoals from the tree: leave exploration.pre_tree=none")
             gs = ctx.goal_space
             self.subgoal_sampler = CausalSubgoalSampler(goal_index=gs.goal_index, low=gs.low, high=gs.high,
                                                         fraction=cfg.subgoal_fraction, seed=ctx.seed)
@@ -81,7 +101,18 @@ class VACERLExploration(DiscoveryMethod):
         self.bonus = CausalRewardTransform(r_goal=cfg.r_goal, alpha=cfg.depth_alpha, scale=cfg.scale,
                                            once_per_episode=cfg.once_per_episode, episode_cap=cfg.episode_cap,
                                            count_term=cfg.count_term)
-        self.transform = Compose(self.bonus, AddIntrinsicReward())
+        parts = [self.bonus, AddIntrinsicReward()]
+        if self.pre_tree_on:
+            self.pre_tree = SimHashCountTransform(alpha=cfg.pre_tree_alpha, n_actions=ctx.n_actions, seed=ctx.seed,
+                                                  out_key=PRE_TREE_KEY)
+            self._pre_tree_mix = AddIntrinsicReward(PRE_TREE_KEY)
+            parts += [self.pre_tree, self._pre_tree_mix]
+        self.transform = Compose(*parts)
+
+    def _hand_over(self) -> None:
+        """The count bonus stops paying; the causal reward alone drives exploration from here."""
+        self.pre_tree_on = False
+        self._pre_tree_mix.scale = 0.0
 
     def round(self, index: int, frames: int) -> Round:
         result = self.rounds.run(index, frames)
@@ -93,9 +124,21 @@ class VACERLExploration(DiscoveryMethod):
             return result
         self.bonus.update_graph(graph)
         result.row["reward_factor"] = self.bonus.factor
+        if self.pre_tree_on and graph.height > 0:
+            self._hand_over()
+            log.info("round %d: the tree pays (height %d); the pre-tree count bonus hands over to it", index,
+                     graph.height)
         if graph.num_nodes > 1 and graph.height == 0:
             strongest = float(torch.sigmoid(graph.eta[0, 1:]).max())
             log.warning("round %d: no node is a parent of the goal step (the strongest has sigma(eta) = %.2f, "
                         "causal.phi_causal = %g), so the causal tree is empty and VACERL pays no bonus until a "
                         "later round finds one", index, strongest, float(self.ctx.causal.phi_causal))
         return result
+
+    def state_dict(self) -> dict:
+        return {**super().state_dict(), "pre_tree_on": self.pre_tree_on}
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        if self.pre_tree is not None and not state.get("pre_tree_on", True):
+            self._hand_over()
