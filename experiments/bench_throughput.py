@@ -25,7 +25,7 @@ which costs more than the transform itself.
     python experiments/bench_throughput.py --step-cost --tasks FL-4x4 MG-2
     python experiments/bench_throughput.py --count-table
     python experiments/bench_throughput.py --update --tasks FL-4x4 MG-2 MH-2
-    python experiments/bench_throughput.py --tasks MH-2 --minihack-obs-key glyphs_crop
+    python experiments/bench_throughput.py --tasks MH-2 --minihack-obs-key pixel_crop
 
 ``--update`` times ``PPOUpdater.update`` alone (2 epochs over 16 x 128 frames) eager against
 ``compile=True``, interleaved, and prints the ratio and the first (compiling) call's time.
@@ -57,7 +57,7 @@ from vacerl_rl.transforms import CausalRewardTransform, SimHashCountTransform
 log = logging.getLogger("bench_throughput")
 
 
-def raw_env_fps(task: str, frames: int, obs_key: str = "pixel_crop") -> float:
+def raw_env_fps(task: str, frames: int, obs_key: str = "glyphs_crop") -> float:
     env = make_gym_env(task, minihack_obs_key=obs_key)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -70,7 +70,7 @@ def raw_env_fps(task: str, frames: int, obs_key: str = "pixel_crop") -> float:
     return frames / (time.perf_counter() - t0)
 
 
-def ours_fps(task: str, frames: int, num_envs: int, compile: str = "long", obs_key: str = "pixel_crop") -> float:
+def ours_fps(task: str, frames: int, num_envs: int, compile: str = "long", obs_key: str = "glyphs_crop") -> float:
     """The training loop's agent (``exploration=none``) over ``frames`` after one warm-up batch of
     2,048 frames (which compiles the update where ``algo.compile`` is on): a long run's speed."""
     n_steps = 2048 // num_envs
@@ -169,7 +169,7 @@ def step_cost_us(task: str, M: int, once_per_episode: bool = False, steps: int =
     return (time.perf_counter() - t0) / (reps * steps) * 1e6
 
 
-def sb3_model(task: str, num_envs: int = 1, obs_key: str = "pixel_crop"):
+def sb3_model(task: str, num_envs: int = 1, obs_key: str = "glyphs_crop"):
     """SB3's PPO with this project's networks on ``num_envs`` envs (n_steps ``2048 / num_envs``)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.logger import Logger
@@ -194,7 +194,7 @@ def sb3_model(task: str, num_envs: int = 1, obs_key: str = "pixel_crop"):
     return model
 
 
-def sb3_fps(task: str, frames: int, num_envs: int = 1, obs_key: str = "pixel_crop") -> float:
+def sb3_fps(task: str, frames: int, num_envs: int = 1, obs_key: str = "glyphs_crop") -> float:
     """SB3's ``learn`` over ``frames`` after one warm-up rollout and update of 2,048 frames."""
     model = sb3_model(task, num_envs, obs_key)
     model.learn(total_timesteps=2048)
@@ -225,7 +225,7 @@ def main() -> None:
     p.add_argument("--reps", type=int, default=3, help="interleaved repetitions (medians are printed)")
     p.add_argument("--compile", choices=["long", "true", "false"], default="long",
                    help="algo.compile of ours (long: what a run of 100k frames or more resolves null to)")
-    p.add_argument("--minihack-obs-key", default="pixel_crop", help="task.minihack_obs_key of the MiniHack tasks")
+    p.add_argument("--minihack-obs-key", default="glyphs_crop", help="task.minihack_obs_key of the MiniHack tasks")
     p.add_argument("--transform", action="store_true", help="measure CausalRewardTransform's cost")
     p.add_argument("--M", type=int, nargs="+", default=None, help="nodes per task (default FL 8, MG 70)")
     p.add_argument("--once-per-episode", action="store_true", help="with --transform: a node pays once per episode")

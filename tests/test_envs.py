@@ -9,8 +9,8 @@ from vacerl_rl.testing.scripted import FROZENLAKE_4X4_SOLUTION, solve_blocked_ro
 
 EXPECTED_OBS = {
     "FL-4x4": (16,), "FL-8x8": (64,), "MG-1": (7, 7, 3), "MG-2": (7, 7, 3), "MG-3": (7, 7, 3),
-    "MG-4": (7, 7, 3), "MG-2-vec": (147,), "MH-1": (36, 36, 3), "MH-2": (36, 36, 3),
-    "MH-3": (36, 36, 3), "MH-4": (36, 36, 3), "FetchReach": (10,), "FetchPush": (25,),
+    "MG-4": (7, 7, 3), "MG-2-vec": (147,), "MH-1": (9, 9, 16), "MH-2": (9, 9, 16),
+    "MH-3": (9, 9, 16), "MH-4": (9, 9, 16), "FetchReach": (10,), "FetchPush": (25,),
     "FetchPickAndPlace": (25,),
 }
 EXPECTED_ACTIONS = {"FL": 4, "MG": 6, "MH": 8}
@@ -268,7 +268,7 @@ def test_minigrid_view_is_drawn_with_minigrid_tiles():
 def test_minihack_symbols_are_unit_codes_whose_cosine_counts_equal_cells():
     import nle.nethack as nethack
 
-    env = make_env("MH-2", seed=0, minihack_obs_key="glyphs_crop", num_envs=2)
+    env = make_env("MH-2", seed=0, num_envs=2)  # glyphs_crop, the default
     check_env_specs(env)
     codes = gym_env(env).envs[0].get_wrapper_attr("codes")
     assert codes.shape == (nethack.MAX_GLYPH + 1, 16)
@@ -278,10 +278,16 @@ def test_minihack_symbols_are_unit_codes_whose_cosine_counts_equal_cells():
     torch.testing.assert_close(obs.norm(dim=-1), torch.ones(2, 30, 9, 9))  # every cell one unit code
     # the agent's own glyph sits at the centre of its crop in every step
     assert torch.equal(obs[..., 4, 4, :], obs[0, 0, 4, 4].expand(2, 30, 16))
-    # the cosine of two views is the share of equal cells, up to the codes' noise
+    # the cosine of two views is the share of equal cells, off by at most the share of differing
+    # cells times the largest inner product of two codes in them
     views = obs.reshape(60, 81, 16)
     equal = (views - views[0]).abs().amax(-1).lt(1e-6).float().mean(-1)
     cos = torch.nn.functional.cosine_similarity(views.reshape(60, -1), views[0].reshape(1, -1), dim=-1)
-    assert (equal < 0.9).sum() >= 10 and (cos - equal).abs().max() < 0.06
+    ids = torch.unique(views.reshape(-1, 16), dim=0)
+    inner = (ids @ ids.T - torch.eye(len(ids))).abs().max()
+    assert (equal < 0.9).sum() >= 10 and 0 < inner < 1
+    assert ((cos - equal).abs() <= (1 - equal) * inner + 1e-5).all()
+    assert ((cos - equal).abs()[equal == 1] < 1e-5).all()
     assert TASKS["MH-2"].obs_kind_for("glyphs_crop") == "grid" and TASKS["MG-2"].obs_kind_for("glyphs_crop") == "grid"
     assert TASKS["MH-2"].obs_kind_for("pixel_crop") == "pixels"
+    assert make_env("MH-2", seed=0, minihack_obs_key="pixel_crop").observation_spec["observation"].shape == (36, 36, 3)

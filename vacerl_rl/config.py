@@ -56,14 +56,16 @@ class TaskConfig:
         noisy_tv: add the Noisy-TV action ("watch TV": white noise, the state unchanged) to a
             discrete task.
         max_steps: the episode cap; ``None``: the task's own (:attr:`vacerl_rl.envs.TaskSpec.max_steps`).
-        minihack_obs_key: the MiniHack observation (``pixel_crop``, ``colors``, ``glyphs_crop``, ...).
+        minihack_obs_key: the MiniHack observation: ``glyphs_crop`` (the 9×9 glyphs around the agent,
+            each a fixed code; docs/design.md, "Tasks"), another symbolic key (``chars_crop``,
+            ``colors``, ...) or an image (``pixel_crop``, downsampled by ``downsample``).
         downsample: the factor MiniHack pixels are downsampled by.
     """
 
     id: str = "FL-4x4"
     noisy_tv: bool = False
     max_steps: Optional[int] = None
-    minihack_obs_key: str = "pixel_crop"
+    minihack_obs_key: str = "glyphs_crop"
     downsample: int = 4
 
 

@@ -79,7 +79,8 @@ class PPOConfig:
         compile: ``torch.compile`` the loss and the clipped optimiser step (:class:`PPOUpdater`).
             ``None``: on for vector and grid observations in runs of at least
             :data:`COMPILE_MIN_FRAMES` frames, where it pays for its compile time; off for
-            MiniHack's pixels, whose CNN update gains nothing from it (docs/design.md, "Speed").
+            MiniHack's pixels (``task.minihack_obs_key=pixel_crop``), whose CNN update gains nothing
+            from it (docs/design.md, "Speed").
     """
 
     name: str = "ppo"

@@ -80,7 +80,7 @@ class TaskSpec:
         """The discovery stage's ``causal.mode`` for this task when the config leaves it unset."""
         return STEP_MATCH[self.family]
 
-    def obs_kind_for(self, minihack_obs_key: str = "pixel_crop") -> str:
+    def obs_kind_for(self, minihack_obs_key: str = "glyphs_crop") -> str:
         """:attr:`obs_kind` with MiniHack's observation key: ``"grid"`` for a symbolic key
         (:data:`MINIHACK_SYMBOLIC_KEYS`, an ``H×W×16`` view of :class:`SymbolCodes`), ``"pixels"``
         for an image; other families ignore the key.
@@ -112,10 +112,10 @@ TASKS: dict[str, TaskSpec] = {
     for t in [
         TaskSpec("FL-4x4", "frozenlake", 100, "vector", "4x4"),
         TaskSpec("FL-8x8", "frozenlake", 2000, "vector", "8x8"),
-        TaskSpec("MH-1", "minihack", 100, "pixels", "MiniHack-Room-5x5-v0"),
-        TaskSpec("MH-2", "minihack", 100, "pixels", "MiniHack-Room-Monster-5x5-v0"),
-        TaskSpec("MH-3", "minihack", 100, "pixels", "MiniHack-Room-Ultimate-5x5-v0"),
-        TaskSpec("MH-4", "minihack", 350, "pixels", "MiniHack-River-Narrow-v0"),
+        TaskSpec("MH-1", "minihack", 100, "grid", "MiniHack-Room-5x5-v0"),
+        TaskSpec("MH-2", "minihack", 100, "grid", "MiniHack-Room-Monster-5x5-v0"),
+        TaskSpec("MH-3", "minihack", 100, "grid", "MiniHack-Room-Ultimate-5x5-v0"),
+        TaskSpec("MH-4", "minihack", 350, "grid", "MiniHack-River-Narrow-v0"),
         TaskSpec("MG-1", "minigrid", 270, "grid", "KeyCorridor"),
         TaskSpec("MG-2", "minigrid", 500, "grid", "Blocked-2x2x2"),
         TaskSpec("MG-3", "minigrid", 1000, "grid", "Blocked-2x3x3-distractors"),
@@ -171,7 +171,7 @@ def make_gym_env(
     task: str,
     *,
     noisy_tv: bool = False,
-    minihack_obs_key: str = "pixel_crop",
+    minihack_obs_key: str = "glyphs_crop",
     downsample: int = 4,
     max_steps: int | None = None,
 ) -> gym.Env:
@@ -230,7 +230,7 @@ def make_env(
     seed: int | None = 0,
     noisy_tv: bool = False,
     device: str | torch.device = "cpu",
-    minihack_obs_key: str = "pixel_crop",
+    minihack_obs_key: str = "glyphs_crop",
     downsample: int = 4,
     max_steps: int | None = None,
     transforms: list | None = None,

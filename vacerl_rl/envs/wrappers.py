@@ -75,8 +75,12 @@ class SymbolCodes(gym.ObservationWrapper):
     One-hot over NLE's 5,977 glyph ids would be too wide and raw ids have no geometry (two views
     that share the floor's id have a cosine near 1 whatever else differs, so SimHash and
     ``is_sim`` lump them together). With unit codes drawn once (the same for every env and run),
-    the cosine of two views is the share of cells that hold the same id, up to noise of about
-    ``1 / sqrt(dim)`` per differing cell; the policy reads the view as MiniGrid's CNN reads a grid.
+    the cosine of two views is the share of cells that hold the same id, off by at most the share of
+    differing cells times the largest ``|<code_a, code_b>|`` of two ids in them: exact for equal
+    views and close near ``causal.phi_sim`` (a few differing cells). The policy reads the view as
+    MiniGrid's CNN reads a grid. A 9×9×16 view has 1,296 values, above ``causal.encode_above``: the
+    discovery stage compares 128-value projections of the views, as it does MiniHack's pixels (with 8
+    values, unprojected, Phase 2 took 36 s a round on MH-1, 4× longer).
 
     Args:
         env: an env whose observation is an integer ``Box`` of shape ``H×W``.
