@@ -82,6 +82,9 @@ STRUCTURES = {
     "diamond": Structure([[[S[0]], [S[1], S[2]], [S[3]]]]),
     "two routes": Structure([[[S[0]], [S[1]]], [[S[2]], [S[3]]]]),
     "distractor": Structure([[[S[0]], [S[1]], [S[2]]]], distractor=(20, 1)),
+    # each route's steps in half of the successes, the distractor in 9 of 10 episodes, failed ones alike:
+    # it outnumbers every causal step among the successes, and only the failures say it causes nothing
+    "two routes + distractor": Structure([[[S[0]], [S[1]]], [[S[2]], [S[3]]]], distractor=(20, 1)),
     "noisy-TV": Structure([[[S[0]], [S[1]], [S[2]]]], noisy_tv=True),
     "jitter": Structure([[[S[0]], [S[1]], [S[2]]]], jitter=0.05),
 }
