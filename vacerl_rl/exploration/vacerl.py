@@ -90,10 +90,7 @@ class VACERLExploration(DiscoveryMethod):
         self.bonus = self.pre_tree = None
         #: whether the pre-tree count bonus still pays (until a round's tree does)
         self.pre_tree_on = cfg.pre_tree == "count"
-        if ctx.goal_space is not None:
-            if cfg.pre_tree != "none":
-                raise ValueError(f"exploration.pre_tree={cfg.pre_tree!r} rewards PPO's steps; algo=hac draws "
-                                 "subgoals from the tree: leave exploration.pre_tree=none")
+        if ctx.goal_space is not None:  # (HAC's check refuses pre_tree before the run starts)
             gs = ctx.goal_space
             self.subgoal_sampler = CausalSubgoalSampler(goal_index=gs.goal_index, low=gs.low, high=gs.high,
                                                         fraction=cfg.subgoal_fraction, seed=ctx.seed)
