@@ -20,6 +20,7 @@ import time
 import numpy as np
 import torch
 
+from vacerl_rl.causal import step_vectors
 from vacerl_rl.envs import make_env, make_gym_env, registry
 from vacerl_rl.transforms import SimHashCountTransform
 
@@ -44,11 +45,10 @@ def distinct(task: str, key: str) -> tuple[int, int]:
     torch.manual_seed(0)
     td = env.rollout(500, break_when_any_done=False).reshape(-1)
     obs, act = td["observation"].reshape(len(td), -1), td["action"]
-    steps = len(torch.unique(torch.cat([obs, act[:, None].float()], -1), dim=0))
-    count = SimHashCountTransform(k=256, n_actions=int(env.action_spec.space.n), seed=0)
-    count.bonus(obs[:1], act[:1])  # draws the projection
-    codes = len(torch.unique(count.fingerprint(torch.cat([obs, torch.nn.functional.one_hot(act, 8).float()], -1))))
-    return steps, codes
+    n_actions = int(env.action_spec.space.n)
+    vectors = step_vectors(obs, act, n_actions)  # the step vectors the count bonus hashes
+    codes = SimHashCountTransform(k=256, n_actions=n_actions, seed=0).fingerprint(vectors)
+    return len(torch.unique(vectors, dim=0)), len(torch.unique(codes))
 
 
 def main() -> None:

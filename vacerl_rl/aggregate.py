@@ -222,7 +222,12 @@ def overall(runs: list[Run], kind: str = "greedy") -> tuple[list[str], dict[str,
 def table(runs: list[Run], reps: int = DEFAULT_REPS, kind: str = "greedy") -> tuple[list[str], list[tuple[str, list[str]]]]:
     """``(columns, rows)`` of the ``kind`` evaluation: each row's cells as :meth:`Cell.label`, the
     best IQM in bold; ``–`` where no seed finished."""
-    methods, stats = _methods(runs), cells(runs, reps, kind)
+    return _table(runs, cells(runs, reps, kind))
+
+
+def _table(runs: list[Run], stats: dict[tuple[str, str], Cell]) -> tuple[list[str], list[tuple[str, list[str]]]]:
+    """:func:`table` from the cells already computed."""
+    methods = _methods(runs)
     rows = []
     for row in sorted({r.row for r in runs}):
         best = max((c.iqm.point for (r, _), c in stats.items() if r == row), default=None)
@@ -290,8 +295,8 @@ def _curves(runs: list[Run], path: Path) -> None:
 
 def _section(runs: list[Run], kind: str, reps: int) -> tuple[list[str], list[list], dict[str, np.ndarray], list[str]]:
     """The Markdown of one evaluation's tables, its CSV lines and its scores over rows."""
-    methods, rows = table(runs, reps, kind)
     stats, pois = cells(runs, reps, kind), improvements(runs, reps, kind)
+    methods, rows = _table(runs, stats)
     over_rows, over = overall(runs, kind)
     if len(over_rows) > 1:
         for m, a in over.items():

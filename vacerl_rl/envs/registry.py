@@ -94,7 +94,6 @@ class TaskSpec:
         return "grid" if minihack_obs_key in MINIHACK_SYMBOLIC_KEYS else "pixels"
 
 
-
 def task_action_names(family: str, n_actions: int, noisy_tv: bool) -> list[str]:
     """The labels of a task's ``n_actions`` actions; with Noisy-TV the last one is "watch TV".
 

@@ -79,8 +79,8 @@ class SymbolCodes(gym.ObservationWrapper):
     differing cells times the largest ``|<code_a, code_b>|`` of two ids in them: exact for equal
     views and close near ``causal.phi_sim`` (a few differing cells). The policy reads the view as
     MiniGrid's CNN reads a grid. A 9×9×16 view has 1,296 values, above ``causal.encode_above``: the
-    discovery stage compares 128-value projections of the views, as it does MiniHack's pixels (with 8
-    values, unprojected, Phase 2 took 36 s a round on MH-1, 4× longer).
+    discovery stage compares 128-value projections of the views, as it does MiniHack's pixels (8
+    unprojected values made Phase 2 slower: ``experiments/results/minihack_obs.md``).
 
     Args:
         env: an env whose observation is an integer ``Box`` of shape ``H×W``.
