@@ -15,6 +15,7 @@ import logging
 from pathlib import Path
 
 import torch
+import yaml
 
 from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig
 from vacerl_rl.envs import MINIGRID_ACTIONS
@@ -80,8 +81,18 @@ def main() -> None:
                    help="causal.step_input=delta: steps as what the action changed, the next view minus this one")
     p.add_argument("--mode", default="obs_cos", choices=["exact", "obs_cos", "step_cos"],
                    help="causal.mode, how steps are matched (MiniGrid's default: obs_cos)")
+    p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
+                   help="further causal settings (YAML values: --set min_contrast_z=2 contrast_context=true)")
+    p.add_argument("--stem", default=None, help="the output files' name (default: from --delta and --mode)")
     p.add_argument("--out", default="experiments/results")
     args = p.parse_args()
+    extra = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or key not in CausalDiscoveryConfig.__dataclass_fields__:
+            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with FIELD a causal setting "
+                             "(vacerl_rl.causal.CausalDiscoveryConfig)")
+        extra[key] = yaml.safe_load(value)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
     eps = scripted_episodes("MG-2", list(range(args.episodes)))
@@ -89,6 +100,7 @@ def main() -> None:
         eps = with_failures(eps, random_episodes("MG-2", list(range(1000, 1000 + args.failures))))
     options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("empty_parents", args.empty_parents))
                if v is not None}
+    options.update(extra)
     cfg = CausalDiscoveryConfig(M=args.M, mode=args.mode, T=args.T, F_s=args.F_s, Q_s=args.Q_s,
                                 action_names=list(MINIGRID_ACTIONS),
                                 step_input="delta" if args.delta else "observation", **options)
@@ -97,7 +109,7 @@ def main() -> None:
     g = cd.graph
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = ("mg2_scripted_graph_delta" if args.delta else "mg2_scripted_graph") + (
+    stem = args.stem or ("mg2_scripted_graph_delta" if args.delta else "mg2_scripted_graph") + (
         f"_{args.mode}" if args.mode != "obs_cos" else "")
     g.save(out / f"{stem}.json")
     (out / f"{stem}.dot").write_text(g.to_dot())
@@ -112,7 +124,8 @@ def main() -> None:
            f"--M {args.M} --T {args.T} --F_s {args.F_s} --Q_s {args.Q_s} --seed {args.seed}"
            + (f" --scm-hidden {args.scm_hidden}" if args.scm_hidden is not None else "")
            + (f" --empty-parents {args.empty_parents}" if args.empty_parents is not None else "")
-           + (" --delta" if args.delta else "") + (f" --mode {args.mode}" if args.mode != "obs_cos" else "") + (f" --out {args.out}" if args.out != "experiments/results" else ""))
+           + (" --delta" if args.delta else "") + (f" --mode {args.mode}" if args.mode != "obs_cos" else "") + (f" --set {' '.join(args.set)}" if args.set else "") + (f" --stem {args.stem}" if args.stem else "")
+           + (f" --out {args.out}" if args.out != "experiments/results" else ""))
     info = cd.last_info
     lines = ["# MG-2: the graph of scripted successes and random failures", "", f"Command: `{cmd}`",
              f"Commit: {head_commit()}", "",

@@ -17,7 +17,14 @@ from vacerl_rl.causal import (
     step_vectors,
 )
 from vacerl_rl.causal.scm import failure_samples, failure_weight
-from vacerl_rl.causal.tree import explained_away, precedence
+from vacerl_rl.causal.tree import (
+    Phase3Config,
+    TreeEvidence,
+    explained_away,
+    follow_excess,
+    low_contrast_parents,
+    precedence,
+)
 from vacerl_rl.testing import synthetic_episodes
 
 A, B, C, G = (1, 0), (5, 1), (9, 2), (15, 3)
@@ -465,7 +472,7 @@ def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
     assert cd.last_info["low_contrast_root_edges"] == 1
     # X's edge into the root is dropped; the tree reaches X through A
     assert not bool(g.adjacency[0, x]) and int(g.depth[a]) == 1 and int(g.depth[x]) == 2
-    off = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, support_order_tol=None, min_contrast=None,
+    off = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, support_order_tol=None, min_contrast=None, min_contrast_z=None,
                                                 **TINY), n_actions=4)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -544,3 +551,39 @@ def test_a_registered_score_ranks_the_candidates(monkeypatch):
     assert out.get_non_tensor(("causal", "info"))["score"] == "rarest"
     support = cd.support(cd.graph.steps[1:], *cd.step_vectors(eps))
     assert bool((support < 1.0).all())  # the rarest steps, not the chain's (in every episode), became nodes
+
+
+def _contrast_case() -> TreeEvidence:
+    """Nodes 1 = B, 2 = A (B's effect, the root's parent), 3 = D (a distractor); -1 an unmatched step.
+    Every success and every failure holds A, B and D: no node has a contrast of its own. The
+    successes hold A after B; the failures hold A before B (out of order). D sits at either end of
+    each episode, half the time, in successes and failures alike."""
+    succ = torch.tensor([[1, -1, 2, 3, 0], [3, 1, -1, 2, 0]] * 10)
+    fail = torch.tensor([[2, -1, 1, 3, -1], [3, 2, -1, 1, -1]] * 10)
+    ones = torch.ones(4)
+    return TreeEvidence(succ, ones, ones, 20, 20, fail, torch.full((20,), 4), torch.full((20,), 4))
+
+
+def test_the_contrast_in_context_keeps_a_chains_step_and_drops_a_distractor():
+    evidence = _contrast_case()
+    adjacency = torch.zeros(4, 4, dtype=torch.bool)
+    adjacency[0, 2] = adjacency[0, 3] = True  # A and D: the root's parents
+    adjacency[2, 1] = adjacency[3, 1] = True  # B causes A, and (as Phase 2 may learn) D
+    low = low_contrast_parents(Phase3Config(), adjacency, evidence)
+    assert low.tolist() == [False, True, False, True]  # A follows its cause B in successes only: kept
+    # without the context every node is judged by its own contrast, 0 for all: A loses its edge too
+    off = low_contrast_parents(Phase3Config(contrast_context=False), adjacency, evidence)
+    assert off.tolist() == [False, True, True, True]
+    # D placed after B in every success and before it in every failure: a context that passes
+    evidence.node[:, :] = torch.tensor([-1, 1, 2, 3, 0])
+    evidence.failure_node[:, :] = torch.tensor([3, -1, 2, 1, -1])
+    assert low_contrast_parents(Phase3Config(), adjacency, evidence).tolist() == [False, True, False, False]
+
+
+def test_follow_excess_is_zero_for_a_step_at_a_random_place():
+    # node 1 second of four steps; D at each other place once: after it in 2 of 3, the random share
+    node = torch.tensor([[3, 1, 2, 2], [2, 1, 3, 2], [2, 1, 2, 3]])
+    x = follow_excess(node, torch.full((3,), 4), 4)
+    assert x[:, 3, 1].tolist() == pytest.approx([-2 / 3, 1 / 3, 1 / 3])
+    assert x[:, 2, 1].tolist() == pytest.approx([1 / 3] * 3)  # 2 after 1 in every episode
+    assert torch.isnan(follow_excess(torch.tensor([[2, 3]]), torch.tensor([2]), 4)[0, :, 1]).all()  # 1 not held

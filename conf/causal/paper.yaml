@@ -10,6 +10,8 @@ score: attention
 attention_order: true
 reduce_shortcuts: false
 min_contrast: null
+min_contrast_z: null
+contrast_context: false
 support_order_tol: null
 min_precedence: null
 explain_away: null

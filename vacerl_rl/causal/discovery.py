@@ -22,7 +22,7 @@ from tensordict.nn import TensorDictModuleBase
 from vacerl_rl.causal.graph import CausalGraph
 from vacerl_rl.causal.phase1 import SCORES, CrucialStepFinder, Phase1Config
 from vacerl_rl.causal.scm import Phase2Config, learn_structure
-from vacerl_rl.causal.steps import STEP_INPUTS, StepEncoder, StepsConfig
+from vacerl_rl.causal.steps import STEP_INPUTS, StepEncoder, StepsConfig, match
 from vacerl_rl.causal.tree import Phase3Config, TreeEvidence, allowed_edges, prune_root_edges
 
 __all__ = ["CausalDiscoveryConfig", "CausalDiscovery", "SCORES", "STEP_INPUTS", "phase_seed"]
@@ -236,7 +236,13 @@ class CausalDiscovery(TensorDictModuleBase):
         cfg, (fs, fm) = self.cfg, failures
         p_s = self.support(node_steps, steps, mask) if cfg.reads_support else None
         p_f = self.support(node_steps, fs, fm) if cfg.reads_contrast and fs.shape[0] > 0 else None
-        return TreeEvidence(node, p_s, p_f, int(steps.shape[0]), int(fs.shape[0]))
+        fnode = None
+        if p_f is not None and cfg.contrast_context:
+            fnode = torch.full(fm.shape, -1, dtype=torch.long)
+            fnode[fm] = match(fs[fm], node_steps, self.phase1.mode, self.phase1.phi_sim, self.phase1.n_actions)
+        return TreeEvidence(node, p_s, p_f, int(steps.shape[0]), int(fs.shape[0]), fnode,
+                            # a success's steps before its goal step; a failure's all
+                            mask.sum(-1) - 1 if fnode is not None else None, fm.sum(-1) if fnode is not None else None)
 
     def _discover(self, episodes, steps, mask, lengths, failures, info, view_rows=None):
         """The three phases on the successes (and the failures as evidence); sets :attr:`graph`

@@ -18,7 +18,7 @@ import torch
 from vacerl_rl._checks import check
 
 __all__ = ["Phase3Config", "TreeEvidence", "ROOT_EDGE_RULES", "SUBSTITUTE_MARGIN", "causal_tree", "reduce_edges",
-           "precedence", "allowed_edges", "low_contrast_parents", "explained_away", "prune_root_edges"]
+           "precedence", "first_occurrence", "follow_excess", "allowed_edges", "low_contrast_parents", "explained_away", "prune_root_edges"]
 
 #: how much more often a substitute parent of the root is in the successes lacking a parent than
 #: in those holding it (``causal.explain_away``)
@@ -45,6 +45,16 @@ class Phase3Config:
         min_contrast_z: the same rule on the contrast over its standard error (two binomial
             shares): an edge into the root needs a contrast above ``min_contrast_z`` standard
             errors (``None``: no such rule); both rules apply when both are set.
+        contrast_context: the contrast rules judge a node in context: by its own contrast, or
+            by that of "it follows a cause" for each cause Phase 2 learned for it, whichever
+            passes; the node fails only if every context does. The context's value per episode
+            holding the cause is whether the node occurs after the cause's first occurrence,
+            minus the chance that a step placed at random in the episode would
+            (:func:`follow_excess`); its contrast is the successes' mean minus the failures', over
+            its two-sample standard error for ``min_contrast_z``. A failure that holds a chain's
+            steps out of order, or one of them without its cause, takes a true cause's own
+            contrast but not its chain's; a step that successes and failures hold alike at random
+            places has none in any context (``structures_contrast_context.md``).
         support_order_tol: keep an edge cause → effect only if the cause's support (the share of
             successful episodes holding a similar step) is at least the effect's minus this (edges
             into the root are always kept); ``None``: no such rule. A rare step cannot be the cause
@@ -69,7 +79,8 @@ class Phase3Config:
     attention_order: bool = False
     reduce_shortcuts: bool = True
     min_contrast: Optional[float] = 0.0
-    min_contrast_z: Optional[float] = None
+    min_contrast_z: Optional[float] = 2.0
+    contrast_context: bool = True
     support_order_tol: Optional[float] = 0.1
     min_precedence: Optional[float] = 0.9
     explain_away: Optional[float] = 0.0
@@ -116,6 +127,10 @@ class TreeEvidence:
             rule reads it).
         n_success: the successful episodes behind ``support``.
         n_failure: the failed episodes behind ``failure_support``.
+        failure_node: ``[F, L]`` each failed episode's node per step (``None`` unless
+            ``contrast_context`` reads it).
+        length: ``[E]`` the successful episodes' real steps (with ``failure_node``).
+        failure_length: ``[F]`` the failed episodes' real steps (with ``failure_node``).
     """
 
     node: torch.Tensor
@@ -123,6 +138,49 @@ class TreeEvidence:
     failure_support: Optional[torch.Tensor] = None
     n_success: int = 0
     n_failure: int = 0
+    failure_node: Optional[torch.Tensor] = None
+    length: Optional[torch.Tensor] = None
+    failure_length: Optional[torch.Tensor] = None
+
+
+def first_occurrence(node: torch.Tensor, K: int) -> torch.Tensor:
+    """``[E, K]``: the step at which each node first occurs in each episode of ``node [E, L]``
+    (``L`` where it never does).
+
+    Examples:
+        >>> first_occurrence(torch.tensor([[2, -1, 2, 0]]), 3).tolist()
+        [[3, 4, 0]]
+    """
+    E, L = node.shape
+    first = torch.full((E, K), L, dtype=torch.long)
+    mapped = node >= 0
+    first.scatter_reduce_(1, node.clamp_min(0), torch.where(mapped, torch.arange(L).expand(E, L), L), "amin")
+    return first
+
+
+def follow_excess(node: torch.Tensor, length: torch.Tensor, K: int) -> torch.Tensor:
+    """``[E, K, K]``: per episode of ``node [E, L]``, entry ``[e, i, j]`` is whether node i occurs
+    after node j first does, minus the chance that a step at a random place among the episode's
+    first ``length[e]`` steps (a success's without its goal step) would, where i is held: the share
+    of the other steps that come after j's first occurrence. 0 on average for a step whose place is
+    random, positive for one that follows j; ``NaN`` where j is not held.
+
+    Examples:
+        >>> x = follow_excess(torch.tensor([[3, 1, 2, 2, 0]]), torch.tensor([4]), 4)
+        >>> round(x[0, 2, 1].item(), 3), round(x[0, 3, 1].item(), 3)  # 2 follows 1; 3 precedes it
+        (0.333, -0.667)
+    """
+    E, L = node.shape
+    first = first_occurrence(node, K)
+    held = first < L
+    # the last occurrence of i after j's first one: i occurs after j iff last_i > first_j
+    last = torch.full((E, K), -1, dtype=torch.long)
+    last.scatter_reduce_(1, node.clamp_min(0), torch.where(node >= 0, torch.arange(L).expand(E, L), -1), "amax")
+    after = last[:, :, None] > first[:, None, :]  # [E, i, j]
+    # a step at a uniform place among the episode's others is after j with (steps after j) / (steps - 1)
+    share = (length[:, None] - 1 - first).clamp_min(0).float() / (length[:, None] - 1).clamp_min(1)  # [E, j]
+    excess = after.float() - held[:, :, None].float() * share[:, None, :]
+    return torch.where(held[:, None, :], excess, torch.full_like(excess, float("nan")))
 
 
 def reduce_edges(adjacency: torch.Tensor) -> torch.Tensor:
@@ -217,11 +275,8 @@ def precedence(node: torch.Tensor, K: int) -> torch.Tensor:
         >>> precedence(torch.tensor([[1, 2, 0], [1, 2, 0], [2, 1, 0]]), 3)[2, 1].item()
         0.6666666865348816
     """
-    E, L = node.shape
-    pos = torch.arange(L).expand(E, L)
-    first = torch.full((E, K), L, dtype=torch.long)
-    mapped = node >= 0
-    first.scatter_reduce_(1, node.clamp_min(0), torch.where(mapped, pos, L), "amin")
+    L = node.shape[1]
+    first = first_occurrence(node, K)
     held = first < L
     pair = held[:, :, None] & held[:, None, :]  # [E, i, j]: the episode holds both
     both = pair.sum(0)
@@ -242,20 +297,56 @@ def allowed_edges(cfg: Phase3Config, evidence: TreeEvidence, K: int) -> torch.Te
     return allowed
 
 
-def low_contrast_parents(cfg: Phase3Config, adjacency: torch.Tensor, evidence: TreeEvidence) -> torch.Tensor | None:
+def low_contrast_parents(cfg: Phase3Config, adjacency: torch.Tensor | None,
+                         evidence: TreeEvidence) -> torch.Tensor | None:
     """``[K]`` bool: the nodes whose contrast ``min_contrast`` / ``min_contrast_z`` rejects as
     direct causes of the goal (``None``: neither rule set, or no failed episodes)."""
     if not cfg.reads_contrast or evidence.failure_support is None:
         return None
-    p_s, p_f = evidence.support, evidence.failure_support
+    low = _rejects(cfg, evidence.support, evidence.failure_support, evidence.n_success, evidence.n_failure)
+    if cfg.contrast_context and evidence.failure_node is not None and adjacency is not None:
+        K = low.shape[0]
+        causes = adjacency.bool().clone()
+        causes.fill_diagonal_(False)
+        causes[:, 0] = False
+        low &= ~(_context_passes(cfg, evidence, K) & causes).any(1)
+    low[0] = False
+    return low
+
+
+def _context_passes(cfg: Phase3Config, evidence: TreeEvidence, K: int) -> torch.Tensor:
+    """``[K, K]`` bool: where the context "i follows j" passes ``min_contrast`` / ``min_contrast_z``:
+    the mean :func:`follow_excess` among the successes holding j minus that among the failures
+    holding j, over its two-sample standard error."""
+    def moments(node, length):
+        x = follow_excess(node, length, K)
+        n = (~x[:, 0, :].isnan()).sum(0)  # [j]
+        mean = x.nan_to_num(0.0).sum(0) / n.clamp_min(1)
+        var = ((x - mean).nan_to_num(0.0) ** 2).sum(0) / (n - 1).clamp_min(1)
+        return mean, var, n
+
+    m_s, v_s, n_s = moments(evidence.node, evidence.length)
+    m_f, v_f, n_f = moments(evidence.failure_node, evidence.failure_length)
+    contrast = m_s - m_f
+    ok = ((n_s > 1) & (n_f > 1))[None, :].expand(K, K).clone()
+    if cfg.min_contrast is not None:
+        ok &= contrast > cfg.min_contrast
+    if cfg.min_contrast_z is not None:
+        se = (v_s / n_s.clamp_min(1) + v_f / n_f.clamp_min(1)).sqrt()
+        ok &= (contrast > 0) & (contrast > cfg.min_contrast_z * se)
+    return ok
+
+
+def _rejects(cfg: Phase3Config, p_s: torch.Tensor, p_f: torch.Tensor, n_s, n_f) -> torch.Tensor:
+    """Where the shares ``p_s`` of ``n_s`` successes and ``p_f`` of ``n_f`` failures fail
+    ``min_contrast`` / ``min_contrast_z``."""
     contrast = p_s - p_f
-    low = torch.zeros(p_s.shape[0], dtype=torch.bool)
+    low = torch.zeros_like(contrast, dtype=torch.bool)
     if cfg.min_contrast is not None:
         low |= contrast <= cfg.min_contrast
     if cfg.min_contrast_z is not None:
-        se = (p_s * (1 - p_s) / evidence.n_success + p_f * (1 - p_f) / evidence.n_failure).sqrt()
+        se = (p_s * (1 - p_s) / n_s + p_f * (1 - p_f) / n_f).sqrt()
         low |= (contrast <= 0) | (contrast <= cfg.min_contrast_z * se)
-    low[0] = False
     return low
 
 
