@@ -5,6 +5,7 @@
     python experiments/table1.py table            # writes experiments/results/table1.md
     python experiments/table1.py runs --row mg2 --tags baselines defaults   # one line per run
     python experiments/table1.py cells --row mg2 --tags baselines defaults  # the table of those sweeps
+    python experiments/table1.py current multirun/table1_fl4x4 multirun/table1_mh1   # table1_current.md
 
 ``run`` is one Hydra multirun (joblib launcher) per row into ``multirun/table1_<row>/``; ``table``
 reads every ``summary.json`` there and prints mean ± std (×100) of the final evaluation return
@@ -12,7 +13,9 @@ over seeds, beside the paper's numbers; ``runs`` prints a markdown line per run 
 given sweeps (finished or not): its evaluations, training successes, largest batch-mean intrinsic
 reward per step, the tree's nodes at each discovery round (``rounds.csv``; "–" for a method whose rounds
 build no graph) and wall seconds; ``cells`` prints the table of the given sweeps' finished runs only
-(nothing written), then each cell's value per seed.
+(nothing written), then each cell's value per seed; ``current`` writes ``table1_current.md`` and
+``.csv`` from the given run directories with the rliable statistics of ``vacerl-aggregate``, both
+evaluations, the paper's rows and SB3's PPO from ``sb3_anchor.csv``.
 """
 
 from __future__ import annotations
@@ -44,8 +47,13 @@ PAPER = {  # Table 1 of the paper, ×100, mean ± std over 3 runs: PPO, Count, R
     "FL-4x4": ["66 ± 47", "33 ± 57", "48 ± 50", "32 ± 56", "0 ± 0", "97 ± 4"],
     "FL-8x8": ["66 ± 58", "0 ± 0", "66 ± 57", "59 ± 53", "0 ± 0", "96 ± 4"],
     "MH-1": ["66 ± 57", "99 ± 0", "88 ± 20", "66 ± 57", "33 ± 57", "99 ± 0"],
+    "MH-2": ["77 ± 7", "71 ± 11", "68 ± 3", "76 ± 15", "67 ± 13", "85 ± 8"],
+    "MH-3": ["61 ± 8", "67 ± 3", "61 ± 8", "65 ± 3", "62 ± 7", "68 ± 10"],
+    "MH-4": ["42 ± 3", "47 ± 7", "42 ± 6", "42 ± 3", "45 ± 4", "46 ± 3"],
     "MG-1": ["82 ± 2", "85 ± 12", "85 ± 12", "98 ± 2", "66 ± 57", "94 ± 1"],
     "MG-2": ["9 ± 13", "94 ± 4", "20 ± 16", "48 ± 43", "59 ± 51", "90 ± 14"],
+    "MG-3": ["0 ± 0", "69 ± 25", "11 ± 6", "26 ± 46", "0 ± 0", "77 ± 3"],
+    "MG-4": ["0 ± 0", "0 ± 0", "0 ± 0", "0 ± 0", "0 ± 0", "29 ± 50"],
 }
 #: header of a column beside the paper's (whose VACERL is Eq. 5-6 as written), where the label alone reads as it
 COLUMN = {"vacerl": "VACERL (defaults)"}
@@ -123,6 +131,132 @@ def table(args) -> None:
     out = REPO / "experiments" / "results" / "table1.md"
     out.write_text(text)
     log.info("\n%s\nwritten to %s", text, out)
+
+
+#: the columns of ``current``, in order (``exploration`` labels of ``vacerl_rl.aggregate``); other labels follow
+CURRENT_COLUMNS = {"none": "PPO", "none +head": "PPO +head", "count": "Count", "rnd": "RND",
+                   "attention": "ATTENTION", "cai": "CAI", "vacerl_paper": "VACERL as written", "vacerl": "VACERL"}
+#: the paper's column of each of ``CURRENT_COLUMNS`` (its Table 1 has no PPO +head, and its VACERL is Eq. 5-6)
+PAPER_COLUMN = {"none": 0, "count": 1, "rnd": 2, "attention": 3, "cai": 4, "vacerl_paper": 5}
+#: sb3_anchor.csv's row names
+ANCHOR_ROWS = {"fl4x4": "FL-4x4", "fl8x8": "FL-8x8", "mh1": "MH-1"}
+
+
+def _task(row: str) -> str:
+    """``FL-4x4`` of the row label ``FL-4x4, n_steps 2048`` (``MG-2 Noisy-TV`` keeps its suffix)."""
+    return row.split(",")[0]
+
+
+def _anchor_cells(path: Path, kind: str, reps: int) -> dict[str, object]:
+    """``{task: Cell}`` of SB3's own PPO in ``sb3_anchor.csv`` (``kind``: greedy or stochastic)."""
+    import numpy as np
+
+    from vacerl_rl.aggregate import _cell
+
+    by_task = defaultdict(list)
+    for r in _rows(path):
+        if r["library"] == "sb3":
+            by_task[ANCHOR_ROWS[r["row"]]].append((int(r["seed"]), float(r[f"{kind}_success"])))
+    return {t: _cell(np.array([v for _, v in sorted(vals)])[:, None], reps) for t, vals in by_task.items()}
+
+
+def current(args) -> None:
+    """Writes ``table1_current.md`` and ``.csv`` from run directories: every row and column they hold,
+    both evaluations, the paper's row and SB3's PPO (``sb3_anchor.csv``) beside them."""
+    from vacerl_rl.aggregate import EVAL_TITLES, EVALS, cells, collect, improvements
+
+    runs = [r for r in collect(args.dirs) if r.status == "finished"]
+    if not runs:
+        raise SystemExit(f"no finished run below {', '.join(map(str, args.dirs))}")
+    labels = sorted({r.method for r in runs})
+    methods = [m for m in CURRENT_COLUMNS if m in labels] + [m for m in labels if m not in CURRENT_COLUMNS]
+    titles = [CURRENT_COLUMNS.get(m, m) for m in methods]
+    order = list(PAPER)
+    rows = sorted({r.row for r in runs}, key=lambda row: (order.index(_task(row).replace(" Noisy-TV", ""))
+                                                         if _task(row).replace(" Noisy-TV", "") in order else 99,
+                                                         "Noisy-TV" in row, -int(row.split("n_steps ")[1].split()[0])))
+    given = {}
+    for item in args.commit_of:
+        d, sep, c = item.partition("=")
+        if not sep or not c:
+            raise SystemExit(f"--commit-of {item!r}: expected DIR=COMMIT")
+        given[Path(d).resolve()] = c
+
+    def commit(r) -> str:
+        if r.summary.get("commit"):
+            return r.summary["commit"]
+        return next((c for d, c in given.items() if d == r.path.resolve() or d in r.path.resolve().parents),
+                    "unrecorded")
+
+    commits = defaultdict(int)
+    for r in runs:
+        commits[commit(r)] += 1
+    cmd = ("python experiments/table1.py current " + " ".join(map(str, args.dirs))
+           + "".join(f" --commit-of {item}" for item in args.commit_of))
+    md = ["# Table 1 at the current defaults: final evaluation return ×100, IQM [95% CI] · mean ± std (seeds)", "",
+          f"Command: `{cmd}` (generated from the run directories; nothing gathered by hand)",
+          f"Commit: {head_commit()} (the generator); the runs' code: "
+          + ", ".join(f"{c} ({n} runs)" for c, n in sorted(commits.items())), "",
+          "Finished runs only, each row at its preset `experiment=table1/<row>` and the PPO setting the row names; "
+          "50 evaluation episodes per run and evaluation. The interquartile mean with its stratified-bootstrap "
+          f"interval ({args.reps} replications, rliable); the best IQM of a row in bold. \"VACERL\" is every default "
+          "(docs/design.md); \"VACERL as written\" is Eq. 5-6 with the paper's stage (`exploration=vacerl_paper "
+          "causal=paper`); \"PPO +head\" is PPO after the same random head phase as the methods with rounds. The "
+          "paper's rows are its Table 1 (SB3's PPO, 3 runs, mean ± std; its VACERL under \"VACERL as written\"); "
+          "\"SB3's PPO\" is stable-baselines3 itself with the paper's settings, 10 seeds (`sb3_anchor.md`).", ""]
+    csv_lines = []
+    for kind in EVALS:
+        if not any(kind in r.returns for r in runs):
+            continue
+        stats, pois = cells(runs, args.reps, kind), improvements(runs, args.reps, kind)
+        anchor = _anchor_cells(args.sb3, kind, args.reps) if args.sb3.exists() else {}
+        md += [f"## {EVAL_TITLES[kind].capitalize()}", "", "| row | " + " | ".join(titles) + " |",
+               "|---|" + "---|" * len(titles)]
+        shown_paper = set()
+        for row in rows:
+            task = _task(row)
+            if task in PAPER and task not in shown_paper:
+                shown_paper.add(task)
+                md.append(f"| {task}, the paper | " + " | ".join(
+                    PAPER[task][PAPER_COLUMN[m]] if m in PAPER_COLUMN else "" for m in methods) + " |")
+                if task in anchor and "none" in methods:
+                    md.append(f"| {task}, SB3's PPO (n_steps 2048) | " + " | ".join(
+                        anchor[task].label() if m == "none" else "" for m in methods) + " |")
+            present = [stats[(row, m)].iqm.point for m in methods if (row, m) in stats]
+            best = max(present) if present else None
+            out = []
+            for m in methods:
+                c = stats.get((row, m))
+                out.append("–" if c is None else f"**{c.label()}**" if round(100 * c.iqm.point) == round(100 * best)
+                           else c.label())
+                if c is not None:
+                    p = pois.get((row, m))
+                    csv_lines.append([kind, row, m, c.n, c.mean, c.std, c.iqm.point, c.iqm.low, c.iqm.high,
+                                      *((p.point, p.low, p.high, p.verdict) if p else ("", "", "", ""))])
+            md.append(f"| {row} | " + " | ".join(out) + " |")
+        others = [m for m in methods if m != "vacerl"]
+        if pois:
+            md += ["", "Probability of improvement of VACERL over each column [95% CI]: \"better\" where the interval "
+                   "lies above 0.5, \"worse\" below, \"not separated\" otherwise.", "",
+                   "| row | " + " | ".join(CURRENT_COLUMNS.get(m, m) for m in others) + " |",
+                   "|---|" + "---|" * len(others)]
+            for row in rows:
+                if any((row, m) in pois for m in others):
+                    md.append(f"| {row} | " + " | ".join(
+                        f"{pois[(row, m)].point:.2f} [{pois[(row, m)].low:.2f}, {pois[(row, m)].high:.2f}] "
+                        f"{pois[(row, m)].verdict}" if (row, m) in pois else "–" for m in others) + " |")
+        md.append("")
+    missing = [t for t in PAPER if not any(_task(row).startswith(t) for row in rows)]
+    if missing:
+        md += [f"Rows of the paper's Table 1 with no run here: {', '.join(missing)}.", ""]
+    out = args.out
+    out.with_suffix(".md").write_text("\n".join(md))
+    with out.with_suffix(".csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["eval", "row", "method", "n", "mean", "std", "iqm", "iqm_low", "iqm_high", "poi", "poi_low",
+                    "poi_high", "verdict"])
+        w.writerows(csv_lines)
+    log.info("wrote %s and %s", out.with_suffix(".md"), out.with_suffix(".csv"))
 
 
 def cells_table(args) -> None:
@@ -204,8 +338,16 @@ def main() -> None:
     cs = sub.add_parser("cells")
     cs.add_argument("--row", choices=sorted(ROWS), required=True)
     cs.add_argument("--tags", nargs="+", required=True, help="the sweeps multirun/table1_<row>_<tag>")
+    cu = sub.add_parser("current", help="table1_current.md from run directories (rliable statistics)")
+    cu.add_argument("dirs", nargs="+", type=Path, help="sweep or run directories")
+    cu.add_argument("--out", type=Path, default=REPO / "experiments" / "results" / "table1_current.md")
+    cu.add_argument("--sb3", type=Path, default=REPO / "experiments" / "results" / "sb3_anchor.csv",
+                    help="sb3_anchor.py's CSV (SB3's PPO rows)")
+    cu.add_argument("--reps", type=int, default=2000, help="bootstrap replications of every interval")
+    cu.add_argument("--commit-of", nargs="+", default=[], metavar="DIR=COMMIT",
+                    help="the commit of the runs below DIR whose summary.json records none (made before it did)")
     args = p.parse_args()
-    {"run": run, "table": table, "runs": runs_table, "cells": cells_table}[args.cmd](args)
+    {"run": run, "table": table, "runs": runs_table, "cells": cells_table, "current": current}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigKeyError, ValidationError
 
+from vacerl_rl.loop import code_commit
 from vacerl_rl.train import CONF_DIR
 
 ENV = {**os.environ, "HYDRA_FULL_ERROR": "1"}
@@ -30,6 +31,7 @@ def test_cli_smoke(tmp_path, task, extra):
     assert s["task"] == task and s["frames"] >= 256 and 0.0 <= s["eval_success"] <= 1.0
     assert {"eval_return", "eval_success", "frames", "wall_s", "fps", "seed", "exploration"} <= set(s)
     assert s["algo"] == "ppo_small"  # the preset the run was composed with (conf/config.yaml's default)
+    assert s["commit"] == code_commit()  # the code that made the numbers
     assert (out / ".hydra" / "config.yaml").exists()
     header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
     assert header[:5] == ["frames", "episodes", "eval_return", "eval_success", "fps"]

@@ -27,6 +27,7 @@ import logging
 import os
 import random
 import signal
+import subprocess
 import threading
 import time
 from pathlib import Path
@@ -42,9 +43,27 @@ from vacerl_rl.config import TrainConfig, to_objects
 from vacerl_rl.evaluation import episode_successes
 from vacerl_rl.exploration import EXPLORATIONS, make_exploration
 
-__all__ = ["TrainLoop", "CHECKPOINT", "CHECKPOINT_FORMAT", "METRIC_FIELDS", "EVAL_KINDS", "ROUND_FIELDS", "check_run"]
+__all__ = ["TrainLoop", "CHECKPOINT", "CHECKPOINT_FORMAT", "METRIC_FIELDS", "EVAL_KINDS", "ROUND_FIELDS", "check_run", "code_commit"]
 
 log = logging.getLogger(__name__)
+
+
+def code_commit() -> str:
+    """The short commit of the checkout this package runs from, ``+dirty`` when tracked files differ
+    from it; the package version outside a git checkout (an installed wheel)."""
+    from vacerl_rl import __version__
+
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short=7", "HEAD"], cwd=here, capture_output=True, text=True,
+                              timeout=10)
+        if head.returncode != 0 or not head.stdout.strip():
+            return __version__
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", str(here)], cwd=here,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return head.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return __version__
 
 CHECKPOINT = "checkpoint.pt"
 #: the layout of ``checkpoint.pt``; a checkpoint of another layout is refused with a message
@@ -355,7 +374,7 @@ class TrainLoop:
                    **{k: last[k] for k in EVAL_KINDS if k in last}, "frames": self.frames,
                    "episodes": self.episodes, "wall_s": wall, "fps": fps, "seed": conf.seed, "task": conf.task.id,
                    "exploration": conf.exploration.name, "rounds": len(self.rounds), "algo": self.algo_label,
-                   "noisy_tv": conf.task.noisy_tv, **self.agent.summary()}
+                   "noisy_tv": conf.task.noisy_tv, **self.agent.summary(), "commit": code_commit()}
         if self.rounds:
             summary["last_round"] = {k: self.rounds[-1].get(k) for k in ("nodes", "edges", "height")}
         (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -1,0 +1,40 @@
+"""experiments/table1.py current: table1_current.md from run directories, nothing by hand."""
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_aggregate import _run
+
+from vacerl_rl.stats import iqm_interval
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "experiments"))
+import table1  # noqa: E402
+
+
+def test_current_writes_rliable_cells_the_papers_row_sb3_and_the_runs_commits(tmp_path):
+    mr = tmp_path / "mr"
+    greedy = {"none": [0.0, 1.0, 1.0, 0.0], "vacerl": [1.0, 1.0, 1.0, 0.0]}
+    for m, vals in greedy.items():
+        extra = {"scale": 0.1, "once_per_episode": True, "episode_cap": 0.9} if m == "vacerl" else None
+        for s, v in enumerate(vals):
+            _run(mr, f"{m}_s{s}", m, s, v, extra=extra, both=(v, v / 2))
+    sb3 = tmp_path / "sb3.csv"
+    sb3.write_text("row,library,seed,greedy_success,stochastic_success\n"
+                   "fl4x4,sb3,0,1.0,0.5\nfl4x4,sb3,1,0.0,0.1\nfl4x4,ours,0,1.0,0.4\n")
+    out = tmp_path / "t1.md"
+    table1.current(argparse.Namespace(dirs=[mr], out=out, sb3=sb3, reps=200, commit_of=[f"{mr}=abc1234"]))
+    text = out.read_text()
+    assert "abc1234 (8 runs)" in text
+    assert "| FL-4x4, the paper | 66 ± 47 |" in text  # the paper's PPO; its Eq. 5-6 VACERL has no column here
+    rows = {(r["eval"], r["method"]): r for r in csv.DictReader(out.with_suffix(".csv").open())}
+    expected = iqm_interval(np.array(greedy["none"])[:, None], reps=200)
+    assert float(rows[("greedy", "none")]["iqm"]) == pytest.approx(expected.point)
+    assert float(rows[("greedy", "none")]["iqm_low"]) == pytest.approx(expected.low)
+    assert float(rows[("stochastic", "vacerl")]["mean"]) == pytest.approx(0.375)
+    assert rows[("greedy", "none")]["verdict"] in ("better", "worse", "not separated")
+    sb3_row = next(line for line in text.splitlines() if line.startswith("| FL-4x4, SB3's PPO"))
+    assert "50 ± 71 (2)" in sb3_row  # SB3's seeds only, not this project's
