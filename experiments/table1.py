@@ -245,6 +245,14 @@ def current(args) -> None:
                     md.append(f"| {row} | " + " | ".join(
                         f"{pois[(row, m)].point:.2f} [{pois[(row, m)].low:.2f}, {pois[(row, m)].high:.2f}] "
                         f"{pois[(row, m)].verdict}" if (row, m) in pois else "–" for m in others) + " |")
+            md += ["", "Where the interval separates them:", ""]
+            for row in rows:
+                sides = {v: [CURRENT_COLUMNS.get(m, m) for m in others if (row, m) in pois and pois[(row, m)].verdict == v]
+                         for v in ("better", "worse")}
+                if (row, "vacerl") in stats:
+                    md.append(f"- {row}: VACERL " + "; ".join(
+                        f"{v} than {', '.join(ms)}" for v, ms in sides.items() if ms) if any(sides.values())
+                        else f"- {row}: VACERL not separated from any column")
         md.append("")
     missing = [t for t in PAPER if not any(_task(row).startswith(t) for row in rows)]
     if missing:
