@@ -163,7 +163,7 @@ def _anchor_cells(path: Path, kind: str, reps: int) -> dict[str, object]:
 def current(args) -> None:
     """Writes ``table1_current.md`` and ``.csv`` from run directories: every row and column they hold,
     both evaluations, the paper's row and SB3's PPO (``sb3_anchor.csv``) beside them."""
-    from vacerl_rl.aggregate import EVAL_TITLES, EVALS, cells, collect, improvements
+    from vacerl_rl.aggregate import EVAL_TITLES, EVALS, _poi_label, cells, collect, improvements
 
     runs = [r for r in collect(args.dirs) if r.status == "finished"]
     if not runs:
@@ -243,8 +243,7 @@ def current(args) -> None:
             for row in rows:
                 if any((row, m) in pois for m in others):
                     md.append(f"| {row} | " + " | ".join(
-                        f"{pois[(row, m)].point:.2f} [{pois[(row, m)].low:.2f}, {pois[(row, m)].high:.2f}] "
-                        f"{pois[(row, m)].verdict}" if (row, m) in pois else "–" for m in others) + " |")
+                        _poi_label(pois[(row, m)]) if (row, m) in pois else "–" for m in others) + " |")
             md += ["", "Where the interval separates them:", ""]
             for row in rows:
                 sides = {v: [CURRENT_COLUMNS.get(m, m) for m in others if (row, m) in pois and pois[(row, m)].verdict == v]

@@ -327,25 +327,22 @@ def _context_passes(cfg: Phase3Config, evidence: TreeEvidence, K: int) -> torch.
 
     m_s, v_s, n_s = moments(evidence.node, evidence.length)
     m_f, v_f, n_f = moments(evidence.failure_node, evidence.failure_length)
-    contrast = m_s - m_f
-    ok = ((n_s > 1) & (n_f > 1))[None, :].expand(K, K).clone()
-    if cfg.min_contrast is not None:
-        ok &= contrast > cfg.min_contrast
-    if cfg.min_contrast_z is not None:
-        se = (v_s / n_s.clamp_min(1) + v_f / n_f.clamp_min(1)).sqrt()
-        ok &= (contrast > 0) & (contrast > cfg.min_contrast_z * se)
-    return ok
+    se = (v_s / n_s.clamp_min(1) + v_f / n_f.clamp_min(1)).sqrt()
+    return ((n_s > 1) & (n_f > 1))[None, :] & ~_fails(cfg, m_s - m_f, se)
 
 
 def _rejects(cfg: Phase3Config, p_s: torch.Tensor, p_f: torch.Tensor, n_s, n_f) -> torch.Tensor:
     """Where the shares ``p_s`` of ``n_s`` successes and ``p_f`` of ``n_f`` failures fail
     ``min_contrast`` / ``min_contrast_z``."""
-    contrast = p_s - p_f
+    return _fails(cfg, p_s - p_f, (p_s * (1 - p_s) / n_s + p_f * (1 - p_f) / n_f).sqrt())
+
+
+def _fails(cfg: Phase3Config, contrast: torch.Tensor, se: torch.Tensor) -> torch.Tensor:
+    """Where a contrast with standard error ``se`` fails ``min_contrast`` / ``min_contrast_z``."""
     low = torch.zeros_like(contrast, dtype=torch.bool)
     if cfg.min_contrast is not None:
         low |= contrast <= cfg.min_contrast
     if cfg.min_contrast_z is not None:
-        se = (p_s * (1 - p_s) / n_s + p_f * (1 - p_f) / n_f).sqrt()
         low |= (contrast <= 0) | (contrast <= cfg.min_contrast_z * se)
     return low
 
