@@ -155,7 +155,8 @@ def one_round(st: Structure, score: str, seed: int, ranking_only: bool, contrast
 RULES = {"attention_order": bool, "scm_failures": bool, "reduce_shortcuts": bool, "min_contrast": float,
          "min_contrast_z": float, "contrast_context": bool, "support_order_tol": float, "min_precedence": float, "explain_away": float,
          "rules_in_phase2": bool, "scm_hidden": int, "tf_max_episodes": int, "tf_stop_tol": float,
-         "tf_attn_dropout": float, "tf_bf16": bool, "sparsity": float, "lr_eta": float, "H": int, "empty_parents": str}
+         "tf_attn_dropout": float, "tf_bf16": bool, "sparsity": float, "lr_eta": float, "H": int, "empty_parents": str,
+         "scm_stratify": str}
 
 
 def parse(value: str, kind: type):

@@ -123,6 +123,58 @@ def test_scm_empty_parents_marginal_keeps_the_chains_first_edge(seed):
         CausalDiscoveryConfig(empty_parents="zero")
 
 
+
+def _long_successes(seed: int, E: int = 20, L: int = 120, fillers: int = 8):
+    """Each success: A (one of two values) first, ``L - 2`` steps of filler nodes of random value,
+    then the goal step, whose value follows A's: the goal is one sample in ``L - 1``."""
+    g = torch.Generator().manual_seed(seed)
+    steps, node = torch.zeros(E, L, 4 + fillers), torch.full((E, L), -1)
+    for e in range(E):
+        k = int(torch.randint(2, (1,), generator=g))
+        steps[e, 0, k], node[e, 0] = 1.0, 1
+        f = torch.randint(fillers, (L - 2,), generator=g)
+        steps[e, torch.arange(1, L - 1), 4 + f] = 1.0 + torch.rand(L - 2, generator=g)
+        node[e, 1:L - 1] = 2 + f
+        steps[e, L - 1, 2 + k], node[e, L - 1] = 1.0, 0
+    return steps, node, 2 + fillers
+
+
+def test_stratified_batches_draw_every_target_node_alike():
+    steps, node, M = _long_successes(0)
+    s = build_samples(steps, node, M)
+    for stratify in ("structural", "both"):
+        learner = SCMLearner(M, steps.shape[-1], struct_batch_size=40, generator=torch.Generator().manual_seed(0),
+                             stratify=stratify)
+        idx, w = learner._draw(s, 40, True)  # A is first in every episode, never a target: 9 nodes, 4 each
+        assert torch.bincount(s.target_node[idx], minlength=M).tolist() == [4, 0] + [4] * (M - 2)
+        assert torch.equal(w, torch.ones(36))
+        small = build_samples(steps[:1, :6], node[:1, :6], M)  # fewer samples than a batch: all, each node to one
+        idx, w = learner._draw(small, 40, True)
+        assert idx.tolist() == list(range(len(small)))
+        per_node = torch.zeros(M).index_add_(0, small.target_node, w)
+        assert torch.allclose(per_node[per_node > 0], torch.ones(int((per_node > 0).sum())))
+    # "none" draws by count over all samples, from the same stream as a plain multinomial
+    learner = SCMLearner(M, steps.shape[-1], generator=torch.Generator().manual_seed(3))
+    ref = torch.Generator()
+    ref.set_state(learner.g.get_state())
+    expect = torch.multinomial(s.count / s.count.sum(), 40, replacement=True, generator=ref)
+    assert torch.equal(learner._draw(s, 40, False)[0], expect)
+    with pytest.raises(ValueError, match="causal.scm_stratify='rows' is not valid; valid: none, structural, both"):
+        CausalDiscoveryConfig(scm_stratify="rows")
+
+
+def test_stratified_phase2_learns_the_cause_of_a_rare_goal_step():
+    # The goal is 1 sample in 119: drawn by count, f_δ hardly fits it and its row of η is in few
+    # structural batches while the sparsity term pulls it down; per target node, A -> goal passes φ.
+    steps, node, M = _long_successes(0)
+    s = build_samples(steps, node, M)
+    sig = {}
+    for stratify in ("none", "both"):
+        learner = SCMLearner(M, steps.shape[-1], generator=torch.Generator().manual_seed(0), stratify=stratify)
+        learner.fit(s, T=6, F_s=300, Q_s=300)
+        sig[stratify] = float(torch.sigmoid(learner.eta[0, 1]))
+    assert sig["both"] > 0.7 > sig["none"]
+
 def _chain(n=30, seed=0, **kw):
     return synthetic_episodes([[A], [B], [C]], G, n, seed=seed, **kw)
 

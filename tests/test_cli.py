@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigKeyError, ValidationError
@@ -32,6 +33,7 @@ def test_cli_smoke(tmp_path, task, extra):
     assert {"eval_return", "eval_success", "frames", "wall_s", "fps", "seed", "exploration"} <= set(s)
     assert s["algo"] == "ppo_small"  # the preset the run was composed with (conf/config.yaml's default)
     assert s["commit"] == code_commit()  # the code that made the numbers
+    assert s["cpu_capability"] == torch.backends.cpu.get_cpu_capability()  # and the kernels it ran
     assert (out / ".hydra" / "config.yaml").exists()
     header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
     assert header[:5] == ["frames", "episodes", "eval_return", "eval_success", "fps"]

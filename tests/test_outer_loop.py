@@ -47,8 +47,8 @@ def test_interrupted_run_resumes_to_the_same_numbers(tmp_path, method, extra):
     assert (tmp_path / "part" / "checkpoint.pt").exists()
     resumed = TrainLoop(_cfg(_base(method) + extra + [f"resume={tmp_path / 'part'}"]), tmp_path / "part")
     summary = resumed.train(resume=True)
-    for key in ("eval_return", "eval_success", "frames", "rounds"):
-        assert summary[key] == full_summary[key], key
+    for key in ("eval_return", "eval_success", "frames", "rounds", "cpu_capability"):
+        assert summary[key] == full_summary[key], key  # one capability: both stretches ran here
     strip = [{k: v for k, v in r.items() if k != "fps"} for r in _rows(tmp_path / "full" / "metrics.csv")]
     again = [{k: v for k, v in r.items() if k != "fps"} for r in _rows(tmp_path / "part" / "metrics.csv")]
     assert again == strip and len(strip) == 3  # evaluations at 768, 1536 and the end

@@ -158,6 +158,9 @@ class TrainLoop:
         self.next_eval = conf.eval.every if conf.eval.every > 0 else None
         self.next_checkpoint = conf.checkpoint.every if conf.checkpoint.every > 0 else None
         self.wall_before = 0.0  # wall seconds of the run before a resume
+        #: the CPU capability torch ran under, once per stretch of the run that changed it (docs/design.md,
+        #: "The outer loop": the numbers depend on it)
+        self.cpu_capabilities = [torch.backends.cpu.get_cpu_capability()]
         self._signal = None
 
     # ------------------------------------------------------------------ logging
@@ -243,7 +246,8 @@ class TrainLoop:
             "algo_label": self.algo_label,
             "loop": {"metrics": self.metrics, "rounds": self.rounds, "frames": self.frames, "episodes": self.episodes,
                      "train_success_episodes": self.train_success_episodes, "next_round": self.next_round,
-                     "next_eval": self.next_eval, "next_checkpoint": self.next_checkpoint},
+                     "next_eval": self.next_eval, "next_checkpoint": self.next_checkpoint,
+                     "cpu_capabilities": self.cpu_capabilities},
             "wall_s": self.wall_before + (time.perf_counter() - self._t0),
             "components": {name: c.state_dict() for name, c in self._components().items()},
             "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
@@ -263,8 +267,12 @@ class TrainLoop:
         if state.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"{self.run_dir / CHECKPOINT} has checkpoint format {state.get('format', 1)}, this "
                              f"version reads format {CHECKPOINT_FORMAT}; start a new run")
+        here = self.cpu_capabilities[-1]
+        self.cpu_capabilities = ["unrecorded"]  # a checkpoint written before the loop recorded it
         for key, value in state["loop"].items():
             setattr(self, key, value)
+        if self.cpu_capabilities[-1] != here:
+            self.cpu_capabilities = [*self.cpu_capabilities, here]
         self.wall_before = state["wall_s"]
         for name, c in self._components().items():
             c.load_state_dict(state["components"][name])
@@ -374,7 +382,8 @@ class TrainLoop:
                    **{k: last[k] for k in EVAL_KINDS if k in last}, "frames": self.frames,
                    "episodes": self.episodes, "wall_s": wall, "fps": fps, "seed": conf.seed, "task": conf.task.id,
                    "exploration": conf.exploration.name, "rounds": len(self.rounds), "algo": self.algo_label,
-                   "noisy_tv": conf.task.noisy_tv, **self.agent.summary(), "commit": code_commit()}
+                   "noisy_tv": conf.task.noisy_tv, **self.agent.summary(), "commit": code_commit(),
+                   "cpu_capability": "+".join(self.cpu_capabilities)}
         if self.rounds:
             summary["last_round"] = {k: self.rounds[-1].get(k) for k in ("nodes", "edges", "height")}
         (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -20,6 +20,13 @@ node index; a sample with no visible parent is predicted by the samples' mean ta
 ``η_ij ← η_ij − β Σ_h (σ(η_ij) − G^(h)_ij) w^(h)``, ``w^(h) = softmax_h(−L^(h))`` with ``L`` the
 Gaussian negative log-likelihood (summed squared error over ``2·noise_var``), averaged over the samples whose
 target is i and in which j occurs before the target, plus the gradient of ``λ Σ σ(η)``.
+
+Batches are drawn by count over all samples, so a node learns at the rate its samples occur: the
+goal step, one sample per success among the hundreds of a long random-walk success, is fitted
+least and is in few structural batches while the sparsity term pulls its row down at every step.
+``scm_stratify`` draws the same number of samples for every target node instead, in the structural
+steps (every row of η updated at every step, as when a sample assigns every variable) or in both
+kinds of step (docs/design.md, "Phase 2").
 """
 
 from __future__ import annotations
@@ -35,10 +42,12 @@ from vacerl_rl._checks import check, check_choice
 from vacerl_rl.causal.steps import match
 
 __all__ = ["Phase2Config", "SCMSamples", "build_samples", "SlotMLP", "SCMLearner", "edges_from_eta", "EMPTY_PARENTS",
-           "failure_samples", "failure_weight", "learn_structure"]
+           "failure_samples", "failure_weight", "learn_structure", "STRATIFY"]
 
 #: what f_δ predicts for a sample none of whose parents is visible (see :class:`SCMLearner`)
 EMPTY_PARENTS = ("marginal", "learned")
+#: which of Phase 2's steps draw their batch per target node (see :class:`SCMLearner`)
+STRATIFY = ("none", "structural", "both")
 
 log = logging.getLogger(__name__)
 
@@ -70,6 +79,12 @@ class Phase2Config:
             ``min_precedence`` allow, so the functional model never learns from a pair that Phase
             3 would reject (two siblings seen in either order) and must explain each node by the
             causes it may keep (docs/design.md, "Phase 2").
+        scm_stratify: which steps draw their batch per target node (``size // K`` samples, at
+            least one, of each of the K nodes that are some sample's target, by count within a
+            node) instead of by count over all samples: ``"none"``, ``"structural"`` (every row of
+            η is updated at every step) or ``"both"`` (f_δ also fits every node's conditional
+            alike). A batch at least as large as the samples takes all of them; stratified, each
+            node's samples weigh as much in all (see :class:`SCMLearner`).
         empty_parents: Phase 2's prediction for a sample none of whose sampled parents is
             visible: ``"marginal"`` (the mean target vector of all samples) or ``"learned"``
             (the functional model's output for an empty input, which then identifies the nodes
@@ -91,6 +106,7 @@ class Phase2Config:
     early_stop_tol: float = 0.0
     scm_failures: bool = False
     rules_in_phase2: bool = False
+    scm_stratify: str = "none"
     empty_parents: str = "marginal"
 
     def __post_init__(self) -> None:
@@ -99,6 +115,7 @@ class Phase2Config:
     def check_phase2(self) -> None:
         """Raises a ``ValueError`` naming the first out-of-range field."""
         check_choice("causal.empty_parents", self.empty_parents, EMPTY_PARENTS)
+        check_choice("causal.scm_stratify", self.scm_stratify, STRATIFY)
         check("causal.phi_causal", self.phi_causal, 0.0 < self.phi_causal <= 1.0,
               "a number in (0, 1] (1: no edge passes)")
         for name in ("T", "H", "scm_hidden", "scm_batch", "scm_struct_batch"):
@@ -134,6 +151,21 @@ class SCMSamples:
 
     def __len__(self) -> int:
         return int(self.target_node.shape[0])
+
+    @cached_property
+    def strata(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """What a draw of samples per target node needs: ``(order, cum, base, total, bounds)``, the
+        samples sorted by target node, their cumulative counts in that order (float64), and per
+        target node the cumulative count before its first sample, its total count and its
+        ``[first, last]`` positions in ``order``."""
+        order = torch.argsort(self.target_node, stable=True)
+        w = self.count[order].double()
+        cum = torch.cumsum(w, 0)
+        sizes = torch.unique_consecutive(self.target_node[order], return_counts=True)[1]
+        last = torch.cumsum(sizes, 0) - 1
+        first = last - sizes + 1
+        base = cum[first] - w[first]
+        return order, cum, base, cum[last] - base, torch.stack([first, last], 1)
 
     @cached_property
     def mean_target(self) -> torch.Tensor:
@@ -251,6 +283,14 @@ class SCMLearner:
         batch_size: samples per functional step (all when there are fewer).
         struct_batch_size: samples per structural step; each costs ``H`` evaluations of f_δ, so
             this bounds the cost of a step when the buffer yields many samples.
+        stratify: ``"none"``: every step draws its batch by count over all samples (a batch
+            covering every sample weighs them by count). ``"structural"``: a structural step draws
+            ``struct_batch_size // K`` samples (at least one) of each of the K target nodes, by
+            count among that node's samples, so every row of η is updated at every step and a rare
+            target's row (the goal step's on long episodes) at the rate of the others; a batch
+            covering every sample weighs each node's samples to one in all. ``"both"``: the
+            functional steps draw so too (``batch_size // K`` per node), and f_δ fits every node's
+            conditional alike.
         generator: torch RNG for graphs and mini-batches.
         noise_var: variance of the Gaussian likelihood behind ``w^(h)``; smaller is sharper.
         allowed: ``[M, M]`` bool, the pairs ``[i, j]`` (j causes i) that may be edges; the others
@@ -276,9 +316,12 @@ class SCMLearner:
                  H: int = 20, sparsity: float = 0.05, hidden: int = 128, batch_size: int = 256,
                  struct_batch_size: int = 64,
                  generator: torch.Generator | None = None, noise_var: float = 0.05,
-                 allowed: torch.Tensor | None = None, empty_parents: str = "marginal") -> None:
+                 allowed: torch.Tensor | None = None, empty_parents: str = "marginal",
+                 stratify: str = "none") -> None:
         if empty_parents not in EMPTY_PARENTS:
             raise ValueError(f"Unknown empty_parents {empty_parents!r}; valid: {', '.join(EMPTY_PARENTS)}")
+        if stratify not in STRATIFY:
+            raise ValueError(f"Unknown stratify {stratify!r}; valid: {', '.join(STRATIFY)}")
         self.M, self.D = num_nodes, step_dim
         self.g = generator or torch.Generator().manual_seed(0)
         self.f = SlotMLP(step_dim, num_nodes, hidden)
@@ -293,6 +336,7 @@ class SCMLearner:
         self.noise_var = noise_var
         self.struct_batch_size = struct_batch_size
         self.empty_parents = empty_parents
+        self.stratify = stratify
 
     def _predict(self, s: SCMSamples, sid: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """f_δ on rows of slot ids and masks; with ``empty_parents="marginal"``, a row with no
@@ -311,6 +355,25 @@ class SCMLearner:
         probs = s.count / s.count.sum()
         return torch.multinomial(probs, size, replacement=True, generator=self.g)
 
+    def _draw(self, s: SCMSamples, size: int, stratify: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        """A step's samples and their weights: every sample when there are at most ``size``
+        (weighted by count, each node's to one in all when stratified), else draws of unit weight
+        (``size // K`` per target node when stratified, by count over all samples otherwise)."""
+        if len(s) <= size:
+            idx = torch.arange(len(s))
+            if not stratify:
+                return idx, s.count
+            total = torch.zeros(self.M).index_add_(0, s.target_node, s.count)
+            return idx, s.count / total[s.target_node]
+        if not stratify:
+            return self._batch(s, size), torch.ones(size)
+        order, cum, base, total, bounds = s.strata
+        per = max(1, size // base.shape[0])
+        u = base[:, None] + torch.rand(base.shape[0], per, generator=self.g, dtype=torch.float64) * total[:, None]
+        pos = torch.searchsorted(cum, u)
+        pos = torch.minimum(torch.maximum(pos, bounds[:, :1]), bounds[:, 1:]).flatten()
+        return order[pos], torch.ones(pos.shape[0])
+
     @staticmethod
     def _slot_sum(s: SCMSamples, sid: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """``Σ_j mask_j · vectors[sid_j]`` per row, straight from the table of distinct vectors
@@ -323,14 +386,12 @@ class SCMLearner:
         return torch.bernoulli(p.expand(k, self.M, self.M), generator=self.g)
 
     def functional_step(self, s: SCMSamples) -> float:
-        idx = self._batch(s, self.batch_size)
-        full = len(s) <= self.batch_size
+        idx, w = self._draw(s, self.batch_size, self.stratify == "both")
         target = s.vectors[s.target_id[idx]]
         G = self._sample_graphs(1)[0]
         mask = G[s.target_node[idx]] * (s.slot_id[idx] >= 0)
         pred = self._predict(s, s.slot_id[idx], mask)
         err = ((pred - target) ** 2).mean(-1)
-        w = s.count[idx] if full else torch.ones_like(err)
         loss = (err * w).sum() / w.sum()
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -339,8 +400,7 @@ class SCMLearner:
 
     @torch.no_grad()
     def structural_step(self, s: SCMSamples) -> None:
-        idx = self._batch(s, self.struct_batch_size)
-        full = len(s) <= self.struct_batch_size
+        idx, w_s = self._draw(s, self.struct_batch_size, self.stratify in ("both", "structural"))
         target = s.vectors[s.target_id[idx]]
         G = self._sample_graphs(self.H)  # [H, M, M]
         tn = s.target_node[idx]
@@ -358,7 +418,7 @@ class SCMLearner:
         w = torch.softmax(-nll, dim=1)
         sig_rows = torch.sigmoid(self.eta)[tn]  # [B, M]
         grad = ((sig_rows[:, None] - rows) * w[..., None]).sum(1)  # [B, M]
-        cw = (s.count[idx] if full else torch.ones(idx.shape[0]))[:, None] * present
+        cw = w_s[:, None] * present
         num = torch.zeros(self.M, self.M).index_add_(0, tn, grad * cw)
         den = torch.zeros(self.M, self.M).index_add_(0, tn, cw)
         g = torch.where(den > 0, num / den.clamp_min(1e-12), torch.zeros_like(num))
@@ -439,7 +499,8 @@ def learn_structure(cfg: Phase2Config, steps: torch.Tensor, node: torch.Tensor, 
     else:
         samples = build_samples(steps, node, K)
     learner = SCMLearner(K, Dm, cfg.lr_delta, cfg.lr_eta, cfg.H, cfg.sparsity, cfg.scm_hidden, cfg.scm_batch,
-                         cfg.scm_struct_batch, generator=generator, allowed=allowed, empty_parents=cfg.empty_parents)
+                         cfg.scm_struct_batch, generator=generator, allowed=allowed, empty_parents=cfg.empty_parents,
+                         stratify=cfg.scm_stratify)
     fit = learner.fit(samples, cfg.T, cfg.F_s, cfg.Q_s, cfg.early_stop_tol)
     info = {"scm_samples": len(samples), "scm_raw_samples": int(samples.count.sum()), **fit}
     return learner.eta.clone(), edges_from_eta(learner.eta, cfg.phi_causal), info
