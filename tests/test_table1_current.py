@@ -28,7 +28,7 @@ def test_current_writes_rliable_cells_the_papers_row_sb3_and_the_runs_commits(tm
     out = tmp_path / "t1.md"
     table1.current(argparse.Namespace(dirs=[mr], out=out, sb3=sb3, reps=200, commit_of=[f"{mr}=abc1234"]))
     text = out.read_text()
-    assert "abc1234 (8 runs)" in text
+    assert "abc1234 (8 runs)" in text and "capability (docs/design.md, \"The outer loop\"): unrecorded (8 runs)" in text
     assert "| FL-4x4, the paper | 66 ± 47 |" in text  # the paper's PPO; its Eq. 5-6 VACERL has no column here
     rows = {(r["eval"], r["method"]): r for r in csv.DictReader(out.with_suffix(".csv").open())}
     expected = iqm_interval(np.array(greedy["none"])[:, None], reps=200)
