@@ -62,6 +62,9 @@ def test_vacerl_variants_get_columns_of_their_own():
     assert label(episode_cap=None) == "vacerl×0.1 1/ep"
     assert label(count_term=False) == "vacerl×0.1 1/ep cap0.9 no count"
     assert label(pre_tree="count") == "vacerl pre-count"
+    strat = OmegaConf.create({"exploration": base, "causal": {"scm_stratify": "structural"}})
+    assert method_label(strat) == "vacerl strat-structural"
+    assert method_label(OmegaConf.create({"exploration": base, "causal": {"scm_stratify": "none"}})) == "vacerl"
     old = OmegaConf.create({"exploration": {"name": "vacerl"}, "causal": {"bonus_scale": 0.1, "once_per_episode": True}})
     assert method_label(old) == "vacerl×0.1 1/ep"  # a run made before the reward keys moved
     head = lambda name, value: method_label(OmegaConf.create(  # noqa: E731

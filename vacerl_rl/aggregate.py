@@ -62,7 +62,8 @@ TITLES = {"none": "PPO", "count": "Count", "rnd": "RND", "attention": "ATTENTION
 def method_label(cfg: DictConfig) -> str:
     """The column of a run: its exploration name, with VACERL's reward variant when it is not the
     default bounded one (``vacerl_paper``: Eq. 5-6 as written; ``vacerl×s``, ``1/ep``, ``capc`` otherwise),
-    `` pre-count`` with ``exploration.pre_tree=count``, and `` +head`` / `` -head`` when
+    `` pre-count`` with ``exploration.pre_tree=count``, `` strat-structural`` / `` strat-both`` with
+    ``causal.scm_stratify`` set for a method with rounds, and `` +head`` / `` -head`` when
     ``schedule.random_head`` was set (``none +head``: PPO alone with the
     random head phase of the methods with rounds).
 
@@ -70,7 +71,9 @@ def method_label(cfg: DictConfig) -> str:
     """
     head = cfg.get("schedule", {}).get("random_head", None)
     pre = cfg.exploration.get("pre_tree", "none") if str(cfg.exploration.name) == "vacerl" else "none"
-    return (_reward_label(cfg) + ("" if pre == "none" else f" pre-{pre}")
+    strat = (cfg.get("causal", {}).get("scm_stratify", "none")
+             if str(cfg.exploration.name) in ("vacerl", "attention") else "none")
+    return (_reward_label(cfg) + ("" if pre == "none" else f" pre-{pre}") + ("" if strat == "none" else f" strat-{strat}")
             + ("" if head is None else " +head" if head else " -head"))
 
 
