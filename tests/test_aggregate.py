@@ -54,6 +54,15 @@ def test_table_means_finished_seeds_only_and_names_the_rest(tmp_path):
     assert (tmp_path / "agg_curves.png").stat().st_size > 1000
 
 
+def test_run_directories_given_one_by_one_are_counted(tmp_path, caplog):
+    _run(tmp_path, "a", "none", 0, 0.5)
+    _run(tmp_path, "b", "count", 0, None, status="unfinished")
+    with caplog.at_level("INFO", logger="vacerl_rl.aggregate"):
+        assert main([str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "agg")]) == 0
+    assert f"{tmp_path / 'a'}: 1 runs (1 finished)" in caplog.text
+    assert f"{tmp_path / 'b'}: 1 runs (0 finished)" in caplog.text
+
+
 def test_vacerl_variants_get_columns_of_their_own():
     base = {"name": "vacerl", "scale": 0.1, "once_per_episode": True, "episode_cap": 0.9, "count_term": True}
     label = lambda **kw: method_label(OmegaConf.create({"exploration": {**base, **kw}}))  # noqa: E731

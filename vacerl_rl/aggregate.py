@@ -385,7 +385,8 @@ def main(argv: list[str] | None = None) -> int:
     for line in problems:
         log.warning("%s", line)
     for d in args.dirs:
-        below = [r for r in runs if Path(d).resolve() in r.path.resolve().parents]
+        here = Path(d).resolve()  # a sweep directory, or a run directory itself
+        below = [r for r in runs if here == r.path.resolve() or here in r.path.resolve().parents]
         log.info("%s: %d runs (%d finished)", d, len(below), sum(r.status == "finished" for r in below))
     log.info("wrote %s.md, .csv, _curves.png, _profiles.png", out)
     return 0
