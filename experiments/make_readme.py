@@ -22,7 +22,7 @@ ORDER = ["table1_current.md", "findings.md", "table1.md", "mg1_curves.md", "mg2_
          "bench_throughput.txt", "bench_discovery.txt", "sb3_parity_fl8x8.txt", "ppo_seed_sensitivity_fl8x8.txt"]
 TEXT = (".md", ".txt")
 FIGURES = (".png",)
-_COMMAND = re.compile(r"python experiments/|vacerl-train")
+_COMMAND = re.compile(r"python experiments/|vacerl-train|vacerl-aggregate")
 _COMMIT = re.compile(r"\b[0-9a-f]{7,40}\b")
 
 

@@ -164,6 +164,7 @@ def current(args) -> None:
     """Writes ``table1_current.md`` and ``.csv`` from run directories: every row and column they hold,
     both evaluations, the paper's row and SB3's PPO (``sb3_anchor.csv``) beside them."""
     from vacerl_rl.aggregate import EVAL_TITLES, EVALS, _poi_label, cells, collect, improvements
+    from vacerl_rl.stats import MIN_SEEDS
 
     runs = [r for r in collect(args.dirs) if r.status == "finished"]
     if not runs:
@@ -240,7 +241,8 @@ def current(args) -> None:
         others = [m for m in methods if m != "vacerl"]
         if pois:
             md += ["", "Probability of improvement of VACERL over each column [95% CI]: \"better\" where the interval "
-                   "lies above 0.5, \"worse\" below, \"not separated\" otherwise.", "",
+                   f"lies above 0.5, \"worse\" below, \"not separated\" otherwise, \"too few seeds\" where a side has fewer "
+                   f"than {MIN_SEEDS}.", "",
                    "| row | " + " | ".join(CURRENT_COLUMNS.get(m, m) for m in others) + " |",
                    "|---|" + "---|" * len(others)]
             for row in rows:
@@ -250,11 +252,13 @@ def current(args) -> None:
             md += ["", "Where the interval separates them:", ""]
             for row in rows:
                 sides = {v: [CURRENT_COLUMNS.get(m, m) for m in others if (row, m) in pois and pois[(row, m)].verdict == v]
-                         for v in ("better", "worse")}
+                         for v in ("better", "worse", "too few seeds")}
                 if (row, "vacerl") in stats:
-                    md.append(f"- {row}: VACERL " + "; ".join(
-                        f"{v} than {', '.join(ms)}" for v, ms in sides.items() if ms) if any(sides.values())
-                        else f"- {row}: VACERL not separated from any column")
+                    said = [f"{v} than {', '.join(ms)}" for v, ms in sides.items() if ms and v != "too few seeds"]
+                    if sides["too few seeds"]:
+                        said.append(f"too few seeds against {', '.join(sides['too few seeds'])}")
+                    md.append(f"- {row}: VACERL " + "; ".join(said) if said
+                              else f"- {row}: VACERL not separated from any column")
         md.append("")
     missing = [t for t in PAPER if not any(_task(row).startswith(t) for row in rows)]
     if missing:

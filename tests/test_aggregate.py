@@ -46,6 +46,7 @@ def test_table_means_finished_seeds_only_and_names_the_rest(tmp_path):
     assert main([str(mr), "--out", str(tmp_path / "agg"), "--expected-seeds", "0", "1"]) == 0
     md = (tmp_path / "agg.md").read_text()
     assert "unfinished: FL-4x4, n_steps 256, count, seed 1" in md and "failed: FL-4x4, n_steps 256, vacerl, seed 0" in md
+    assert "Commit: the runs' code unrecorded (3 runs); their CPU capability unrecorded (3 runs)" in md
     assert "missing: FL-4x4, n_steps 256, vacerl, seed 1" in md
     with open(tmp_path / "agg.csv") as f:
         lines = list(csv.DictReader(f))

@@ -31,13 +31,14 @@ import json
 import logging
 import statistics
 import sys
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from vacerl_rl.stats import DEFAULT_REPS, Estimate, improvement, iqm_interval, performance_profiles
+from vacerl_rl.stats import DEFAULT_REPS, MIN_SEEDS, Estimate, improvement, iqm_interval, performance_profiles
 
 __all__ = ["Run", "Cell", "collect", "method_label", "row_label", "cells", "improvements", "overall", "table",
            "write", "main"]
@@ -329,6 +330,17 @@ def _section(runs: list[Run], kind: str, reps: int) -> tuple[list[str], list[lis
     return md + [""], lines, over, over_rows
 
 
+def _code_line(runs: list[Run]) -> str:
+    """The commits and CPU capabilities the finished runs name in ``summary.json`` (with their counts)."""
+    done = [r for r in runs if r.status == "finished"]
+
+    def tally(key: str) -> str:
+        counts = Counter(str(r.summary.get(key, "unrecorded")) for r in done)
+        return ", ".join(f"{k} ({n} runs)" for k, n in sorted(counts.items()))
+
+    return f"Commit: the runs' code {tally('commit')}; their CPU capability {tally('cpu_capability')}" if done else ""
+
+
 def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, command: str = "",
           reps: int = DEFAULT_REPS) -> list[str]:
     """Writes ``out.md``, ``out.csv``, ``out_curves.png`` and ``out_profiles.png``; returns the
@@ -338,10 +350,11 @@ def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, c
     problems = _problems(runs, expected_seeds)
     out.parent.mkdir(parents=True, exist_ok=True)
     md = ["# Final evaluation return ×100: IQM [95% CI] · mean ± std (n seeds)", "",
-          f"Command: `{command}`" if command else "", "",
+          f"Command: `{command}`" if command else "", _code_line(runs), "",
           f"Finished seeds only; the interquartile mean with its stratified-bootstrap interval ({reps} replications, "
           "rliable), the best IQM of a row in bold. A probability of improvement is \"better\" where its "
-          "interval lies above 0.5, \"worse\" where below, \"not separated\" otherwise. Over rows: the rows "
+          "interval lies above 0.5, \"worse\" where below, \"not separated\" otherwise, \"too few seeds\" where a side has "
+          f"fewer than {MIN_SEEDS}. Over rows: the rows "
           "every method ran, each cut to the fewest seeds there.", ""]
     lines, profiles = [], None
     for kind in EVALS:

@@ -16,6 +16,8 @@ Examples:
     >>> p = improvement(x, y, reps=200)
     >>> p.point, p.verdict
     (1.0, 'better')
+    >>> improvement(x[:1], y[:1], reps=200).verdict  # one seed against one: no interval to speak of
+    'too few seeds'
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
-__all__ = ["Estimate", "iqm_interval", "improvement", "performance_profiles", "DEFAULT_REPS"]
+__all__ = ["Estimate", "iqm_interval", "improvement", "performance_profiles", "DEFAULT_REPS", "MIN_SEEDS"]
 
 #: bootstrap replications of every interval (rliable's own default is 50,000 for IQM, 2,000 for profiles)
 DEFAULT_REPS = 2000
@@ -55,18 +57,28 @@ def _seeded(seed: int) -> Iterator[None]:
         np.random.set_state(state)
 
 
+#: the fewest seeds on each side of a probability of improvement that give it a verdict: with fewer
+#: the bootstrap has next to nothing to resample, and one seed against one gives a zero-width interval
+MIN_SEEDS = 3
+
+
 @dataclass(frozen=True)
 class Estimate:
-    """A point estimate with its 95% confidence interval ``[low, high]``."""
+    """A point estimate with its 95% confidence interval ``[low, high]``; ``seeds``: the fewer runs
+    of the two sides it compares (``None`` for an estimate of one method)."""
 
     point: float
     low: float
     high: float
+    seeds: int | None = None
 
     @property
     def verdict(self) -> str:
         """For a probability of improvement: ``"better"`` when the interval lies above 0.5,
-        ``"worse"`` below it, ``"not separated"`` when it holds 0.5."""
+        ``"worse"`` below it, ``"not separated"`` when it holds 0.5, and ``"too few seeds"`` when a
+        side has fewer than :data:`MIN_SEEDS`."""
+        if self.seeds is not None and self.seeds < MIN_SEEDS:
+            return "too few seeds"
         if self.low > 0.5:
             return "better"
         if self.high < 0.5:
@@ -102,7 +114,7 @@ def improvement(x: np.ndarray, y: np.ndarray, reps: int = DEFAULT_REPS, seed: in
     with _seeded(seed):
         point, ci = library.get_interval_estimates({"p": [a, b]}, metrics.probability_of_improvement, reps=reps)
     lo, hi = np.asarray(ci["p"]).reshape(2)
-    return Estimate(float(point["p"]), float(lo), float(hi))
+    return Estimate(float(point["p"]), float(lo), float(hi), seeds=min(a.shape[0], b.shape[0]))
 
 
 def performance_profiles(score_dict: Mapping[str, np.ndarray], path: Path, title: str = "",
