@@ -29,28 +29,16 @@ from vacerl_rl.loop import TrainLoop
 log = logging.getLogger("round_from_checkpoint")
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("checkpoint", type=Path)
-    p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
-                   help="causal settings to change (YAML values: --set scm_stratify=both phi_causal=0.6)")
-    args = p.parse_args()
-    extra = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep or key not in CausalDiscoveryConfig.__dataclass_fields__:
-            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with FIELD a causal setting "
-                             "(vacerl_rl.causal.CausalDiscoveryConfig)")
-        extra[key] = yaml.safe_load(value)
-    if not args.checkpoint.is_file():
-        raise SystemExit(f"{args.checkpoint}: no such checkpoint file (a run directory's checkpoint.pt)")
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    torch.set_num_threads(1)
-    state = torch.load(args.checkpoint, weights_only=False, map_location="cpu")
+def rerun_round(checkpoint: Path, extra: dict) -> tuple:
+    """The run's next round on its checkpointed buffer, the stage's settings replaced by ``extra``:
+    ``(graph, info, frames, round index, successes, seconds, the stage's config)``."""
+    if not checkpoint.is_file():
+        raise SystemExit(f"{checkpoint}: no such checkpoint file (a run directory's checkpoint.pt)")
+    state = torch.load(checkpoint, weights_only=False, map_location="cpu")
     rounds_state = state["components"]["exploration"].get("rounds")
     if rounds_state is None:
-        raise SystemExit(f"{args.checkpoint}: a run of exploration={state['cfg']['exploration']['name']}, which "
-                         "runs no discovery rounds (vacerl and attention do)")
+        raise SystemExit(f"{checkpoint}: a run of exploration={state['cfg']['exploration']['name']}, which runs no "
+                         "discovery rounds (vacerl and attention do)")
     with tempfile.TemporaryDirectory() as tmp:
         loop = TrainLoop(OmegaConf.create(state["cfg"]), Path(tmp) / "run", algo_label=state.get("algo_label"))
         loop.exploration.load_state_dict(state["components"]["exploration"])
@@ -58,17 +46,34 @@ def main() -> None:
         saved = rounds.stage
         stage = CausalDiscovery(dataclasses.replace(saved.cfg, **extra), saved.n_actions, seed=saved.seed)
         stage.round = saved.round
-        episodes = rounds.buffer.episodes(with_failures=rounds.with_failures)
         t0 = time.perf_counter()
-        out = stage(episodes)
+        out = stage(rounds.buffer.episodes(with_failures=rounds.with_failures))
         seconds = time.perf_counter() - t0
-    graph, info = out.get_non_tensor(("causal", "graph")), out.get_non_tensor(("causal", "info"))
+    return (out.get_non_tensor(("causal", "graph")), out.get_non_tensor(("causal", "info")), state["loop"]["frames"],
+            saved.round, len(rounds.buffer), seconds, stage.cfg)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("checkpoint", type=Path)
+    p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
+                   help="causal settings to change (YAML values: --set scm_stratify=both phi_causal=0.6)")
+    args = p.parse_args(argv)
+    extra = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or key not in CausalDiscoveryConfig.__dataclass_fields__:
+            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with FIELD a causal setting "
+                             "(vacerl_rl.causal.CausalDiscoveryConfig)")
+        extra[key] = yaml.safe_load(value)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    torch.set_num_threads(1)
+    graph, info, frames, index, successes, seconds, cfg = rerun_round(args.checkpoint, extra)
     strongest = float(torch.sigmoid(graph.eta[0, 1:]).max()) if graph.num_nodes > 1 else float("nan")
     log.info("%s at %d frames, round %d, settings %s: %d successes, %d nodes, %d edges, tree of %d nodes, height %d; "
              "strongest sigma(eta) into the goal %.3f (phi_causal %g); %.0f s",
-             args.checkpoint, state["loop"]["frames"], saved.round, extra or "as the run's", len(rounds.buffer),
-             info["nodes"], info["edges"], info["tree_nodes"], info["height"], strongest, stage.cfg.phi_causal,
-             seconds)
+             args.checkpoint, frames, index, extra or "as the run's", successes, info["nodes"], info["edges"],
+             info["tree_nodes"], info["height"], strongest, cfg.phi_causal, seconds)
     log.info("%s", graph.tree_text())
 
 
