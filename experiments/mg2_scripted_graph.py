@@ -35,6 +35,19 @@ KEY_STEPS = {"pick up the ball": ("pickup", "ball"), "drop (the ball)": ("drop",
 CHAIN = [("pick up the key", "open the door"), ("open the door", "pick up the box")]
 
 
+def causal_settings(items: list[str]) -> dict:
+    """``--set FIELD=VALUE ...`` as ``{field: value}`` (YAML values), each field a causal setting;
+    a bad item ends the script with one line naming it."""
+    extra = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in CausalDiscoveryConfig.__dataclass_fields__:
+            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with FIELD a causal setting "
+                             "(vacerl_rl.causal.CausalDiscoveryConfig)")
+        extra[key] = yaml.safe_load(value)
+    return extra
+
+
 def describe(graph, i: int) -> tuple[str, str]:
     """(action name, object in the cell in front of the agent) of node ``i`` (from the node's view
     ``graph.obs``, which a ``"delta"`` graph holds too)."""
@@ -86,13 +99,7 @@ def main() -> None:
     p.add_argument("--stem", default=None, help="the output files' name (default: from --delta and --mode)")
     p.add_argument("--out", default="experiments/results")
     args = p.parse_args()
-    extra = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep or key not in CausalDiscoveryConfig.__dataclass_fields__:
-            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with FIELD a causal setting "
-                             "(vacerl_rl.causal.CausalDiscoveryConfig)")
-        extra[key] = yaml.safe_load(value)
+    extra = causal_settings(args.set)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
     eps = scripted_episodes("MG-2", list(range(args.episodes)))

@@ -20,11 +20,12 @@ import time
 from pathlib import Path
 
 import torch
-import yaml
 from omegaconf import OmegaConf
 
-from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig
+from vacerl_rl.causal import CausalDiscovery
 from vacerl_rl.loop import TrainLoop
+
+from mg2_scripted_graph import causal_settings  # experiments/ is on sys.path when this runs as a script  # isort: skip
 
 log = logging.getLogger("round_from_checkpoint")
 
@@ -59,13 +60,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
                    help="causal settings to change (YAML values: --set scm_stratify=both phi_causal=0.6)")
     args = p.parse_args(argv)
-    extra = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep or key not in CausalDiscoveryConfig.__dataclass_fields__:
-            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with FIELD a causal setting "
-                             "(vacerl_rl.causal.CausalDiscoveryConfig)")
-        extra[key] = yaml.safe_load(value)
+    extra = causal_settings(args.set)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
     graph, info, frames, index, successes, seconds, cfg = rerun_round(args.checkpoint, extra)
