@@ -136,7 +136,8 @@ def table(args) -> None:
 #: the columns of ``current``, in order (``exploration`` labels of ``vacerl_rl.aggregate``); other labels follow
 CURRENT_COLUMNS = {"none": "PPO", "none +head": "PPO +head", "count": "Count", "rnd": "RND",
                    "attention": "ATTENTION", "cai": "CAI", "vacerl_paper": "VACERL as written", "vacerl": "VACERL",
-                   "vacerl pre-count": "VACERL, pre_tree=count", "vacerl strat-structural": "VACERL, scm_stratify=structural"}
+                   "vacerl pre-none": "VACERL, pre_tree=none", "vacerl strat-structural": "VACERL, scm_stratify=structural",
+                   "vacerl pre-none strat-structural": "VACERL, pre_tree=none, scm_stratify=structural"}
 #: the paper's column of each of ``CURRENT_COLUMNS`` (its Table 1 has no PPO +head, and its VACERL is Eq. 5-6)
 PAPER_COLUMN = {"none": 0, "count": 1, "rnd": 2, "attention": 3, "cai": 4, "vacerl_paper": 5}
 #: sb3_anchor.csv's row names

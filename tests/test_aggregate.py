@@ -33,7 +33,7 @@ def test_table_means_finished_seeds_only_and_names_the_rest(tmp_path):
     _run(mr, "2_count_s0", "count", 0, 0.9)
     _run(mr, "3_count_s1", "count", 1, None, status="unfinished")  # never averaged as finished
     _run(mr, "4_vacerl_s0", "vacerl", 0, None, status="failed",
-         extra={"scale": 0.1, "once_per_episode": True, "episode_cap": 0.9})
+         extra=VACERL)
     runs = collect([mr])
     assert sorted(r.status for r in runs) == ["failed", "finished", "finished", "finished", "unfinished"]
     assert {r.seed: r.summary.get("eval_return") for r in runs if r.method == "none"} == {0: 0.5, 1: 0.7}
@@ -65,18 +65,20 @@ def test_run_directories_given_one_by_one_are_counted(tmp_path, caplog):
 
 
 def test_vacerl_variants_get_columns_of_their_own():
-    base = {"name": "vacerl", "scale": 0.1, "once_per_episode": True, "episode_cap": 0.9, "count_term": True}
+    base = {"name": "vacerl", "scale": 0.1, "once_per_episode": True, "episode_cap": 0.9, "count_term": True,
+            "pre_tree": "count"}
     label = lambda **kw: method_label(OmegaConf.create({"exploration": {**base, **kw}}))  # noqa: E731
     assert label() == "vacerl"
-    assert label(scale=1.0, once_per_episode=False, episode_cap=None) == "vacerl_paper"
+    assert label(scale=1.0, once_per_episode=False, episode_cap=None, pre_tree="none") == "vacerl_paper"
     assert label(episode_cap=None) == "vacerl×0.1 1/ep"
     assert label(count_term=False) == "vacerl×0.1 1/ep cap0.9 no count"
-    assert label(pre_tree="count") == "vacerl pre-count"
+    assert label(pre_tree="none") == "vacerl pre-none"
+    assert label(scale=1.0, once_per_episode=False, episode_cap=None, pre_tree="count") == "vacerl_paper pre-count"
     strat = OmegaConf.create({"exploration": base, "causal": {"scm_stratify": "structural"}})
     assert method_label(strat) == "vacerl strat-structural"
     assert method_label(OmegaConf.create({"exploration": base, "causal": {"scm_stratify": "none"}})) == "vacerl"
     old = OmegaConf.create({"exploration": {"name": "vacerl"}, "causal": {"bonus_scale": 0.1, "once_per_episode": True}})
-    assert method_label(old) == "vacerl×0.1 1/ep"  # a run made before the reward keys moved
+    assert method_label(old) == "vacerl×0.1 1/ep pre-none"  # a run made before the reward keys moved
     head = lambda name, value: method_label(OmegaConf.create(  # noqa: E731
         {"exploration": {"name": name}, "schedule": {"random_head": value}}))
     assert (head("none", True), head("none", None), head("attention", False)) == ("none +head", "none", "attention -head")
@@ -90,7 +92,7 @@ def test_no_runs_is_an_error(tmp_path):
         main([str(tmp_path / "empty"), "--out", str(tmp_path / "x")])
 
 
-VACERL = {"scale": 0.1, "once_per_episode": True, "episode_cap": 0.9}  # the default reward's keys
+VACERL = {"scale": 0.1, "once_per_episode": True, "episode_cap": 0.9, "pre_tree": "count"}  # the defaults' keys
 
 
 def _scores(seed, n, p):

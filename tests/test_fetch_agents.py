@@ -115,8 +115,6 @@ def test_runs_with_the_same_seed_give_the_same_numbers(tmp_path):
     (["task=FL-4x4", "schedule.unit=episodes"], "schedule.unit='episodes' counts HAC episodes"),
     (["task=FetchReach", "algo=hac", "exploration=none", "schedule.random_head=true"],
      "schedule.random_head=True is for algo=ppo; algo=hac collects its head phase with its own agent"),
-    (["task=FetchReach", "algo=hac", "exploration=vacerl", "exploration.pre_tree=count"],
-     "exploration.pre_tree='count' rewards PPO's steps; algo=hac takes no intrinsic reward"),
 ])
 def test_wrong_combinations_are_refused_before_the_run_dir(tmp_path, overrides, match):
     with pytest.raises(ValueError, match=match.replace("|", r"\|")):

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_aggregate import _run
+from test_aggregate import VACERL, _run
 
 from vacerl_rl.stats import iqm_interval
 
@@ -19,7 +19,7 @@ def test_current_writes_rliable_cells_the_papers_row_sb3_and_the_runs_commits(tm
     mr = tmp_path / "mr"
     greedy = {"none": [0.0, 1.0, 1.0, 0.0], "vacerl": [1.0, 1.0, 1.0, 0.0]}
     for m, vals in greedy.items():
-        extra = {"scale": 0.1, "once_per_episode": True, "episode_cap": 0.9} if m == "vacerl" else None
+        extra = VACERL if m == "vacerl" else None
         for s, v in enumerate(vals):
             _run(mr, f"{m}_s{s}", m, s, v, extra=extra, both=(v, v / 2))
     sb3 = tmp_path / "sb3.csv"

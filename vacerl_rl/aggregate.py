@@ -63,7 +63,8 @@ TITLES = {"none": "PPO", "count": "Count", "rnd": "RND", "attention": "ATTENTION
 def method_label(cfg: DictConfig) -> str:
     """The column of a run: its exploration name, with VACERL's reward variant when it is not the
     default bounded one (``vacerl_paper``: Eq. 5-6 as written; ``vacerl×s``, ``1/ep``, ``capc`` otherwise),
-    `` pre-count`` with ``exploration.pre_tree=count``, `` strat-structural`` / `` strat-both`` with
+    `` pre-none`` / `` pre-count`` where ``exploration.pre_tree`` is not the variant's default (``count``;
+    ``none`` for ``vacerl_paper``, and for a run made before the key existed), `` strat-structural`` / `` strat-both`` with
     ``causal.scm_stratify`` set for a method with rounds, and `` +head`` / `` -head`` when
     ``schedule.random_head`` was set (``none +head``: PPO alone with the
     random head phase of the methods with rounds).
@@ -71,10 +72,12 @@ def method_label(cfg: DictConfig) -> str:
     Runs made before the reward keys moved to the exploration group read them from the causal group.
     """
     head = cfg.get("schedule", {}).get("random_head", None)
-    pre = cfg.exploration.get("pre_tree", "none") if str(cfg.exploration.name) == "vacerl" else "none"
+    reward = _reward_label(cfg)
+    pre = cfg.exploration.get("pre_tree", "none") if str(cfg.exploration.name) == "vacerl" else None
+    pre_default = "none" if reward == "vacerl_paper" else "count"
     strat = (cfg.get("causal", {}).get("scm_stratify", "none")
              if str(cfg.exploration.name) in ("vacerl", "attention") else "none")
-    return (_reward_label(cfg) + ("" if pre == "none" else f" pre-{pre}") + ("" if strat == "none" else f" strat-{strat}")
+    return (reward + ("" if pre in (None, pre_default) else f" pre-{pre}") + ("" if strat == "none" else f" strat-{strat}")
             + ("" if head is None else " +head" if head else " -head"))
 
 

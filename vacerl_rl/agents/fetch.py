@@ -50,10 +50,6 @@ class FetchAgent(Agent):
         if conf.schedule.random_head is not None:
             raise ValueError(f"schedule.random_head={conf.schedule.random_head} is for algo=ppo; algo={cls.name} "
                              "collects its head phase with its own agent: leave schedule.random_head null")
-        pre_tree = conf.exploration.get("pre_tree", "none")
-        if pre_tree != "none":
-            raise ValueError(f"exploration.pre_tree={pre_tree!r} rewards PPO's steps; algo={cls.name} takes no "
-                             "intrinsic reward: leave exploration.pre_tree=none")
 
     def __init__(self, conf, generator: torch.Generator) -> None:
         super().__init__(conf, generator)

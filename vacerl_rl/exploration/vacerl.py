@@ -42,12 +42,12 @@ class VACERLConfig(ExplorationConfig):
         count_term: divide by ``sqrt(n)`` as Eq. 6 does (``false``: ``r_causal`` alone, the
             paper's ablation).
         subgoal_fraction: with ``algo=hac``, the share of the upper levels' random subgoals drawn
-            from the causal tree (Eq. 7; 0.5 and 0.7 in the paper); the reward settings above
-            then do not apply.
+            from the causal tree (Eq. 7; 0.5 and 0.7 in the paper); the reward settings, ``pre_tree``
+            among them, then do not apply (HAC's random subgoals explore until a tree).
         pre_tree: what rewards exploration before the first tree that pays (one with a node under
-            the goal step): ``none``, the paper's (no node, no bonus), or ``count``, the Count
-            baseline's bonus ``pre_tree_alpha / sqrt(n)`` over every step, off from the round whose
-            tree pays on (docs/design.md, "The reward").
+            the goal step): ``count``, the Count baseline's bonus ``pre_tree_alpha / sqrt(n)`` over
+            every step, off from the round whose tree pays on, or ``none``, the paper's (no node, no
+            bonus; docs/design.md, "The reward").
         pre_tree_alpha: the scale of that count bonus (the Count baseline's 0.001).
     """
 
@@ -59,7 +59,7 @@ class VACERLConfig(ExplorationConfig):
     episode_cap: Optional[float] = 0.9
     count_term: bool = True
     subgoal_fraction: float = 0.5
-    pre_tree: str = "none"
+    pre_tree: str = "count"
     pre_tree_alpha: float = 0.001
 
     def __post_init__(self) -> None:
@@ -88,9 +88,9 @@ class VACERLExploration(DiscoveryMethod):
     def __init__(self, cfg: VACERLConfig, ctx: RunContext) -> None:
         super().__init__(cfg, ctx)
         self.bonus = self.pre_tree = None
-        #: whether the pre-tree count bonus still pays (until a round's tree does)
-        self.pre_tree_on = cfg.pre_tree == "count"
-        if ctx.goal_space is not None:  # (HAC's check refuses pre_tree before the run starts)
+        #: whether the pre-tree count bonus still pays (until a round's tree does; never with HAC)
+        self.pre_tree_on = cfg.pre_tree == "count" and ctx.goal_space is None
+        if ctx.goal_space is not None:
             gs = ctx.goal_space
             self.subgoal_sampler = CausalSubgoalSampler(goal_index=gs.goal_index, low=gs.low, high=gs.high,
                                                         fraction=cfg.subgoal_fraction, seed=ctx.seed)
