@@ -206,7 +206,8 @@ def current(args) -> None:
           "Finished runs only, each row at its preset `experiment=table1/<row>` and the PPO setting the row names; "
           "50 evaluation episodes per run and evaluation. The interquartile mean with its stratified-bootstrap "
           f"interval ({args.reps} replications, rliable); the best IQM of a row in bold. \"VACERL\" is every default "
-          "(docs/design.md); \"VACERL as written\" is Eq. 5-6 with the paper's stage (`exploration=vacerl_paper "
+          "(docs/design.md), its other columns one setting changed (`pre_tree=none`: no bonus before the first "
+          "paying tree, the paper's); \"VACERL as written\" is Eq. 5-6 with the paper's stage (`exploration=vacerl_paper "
           "causal=paper`); \"PPO +head\" is PPO after the same random head phase as the methods with rounds. The "
           "paper's rows are its Table 1 (SB3's PPO, 3 runs, mean ± std; its VACERL under \"VACERL as written\"); "
           "\"SB3's PPO\" is stable-baselines3 itself with the paper's settings, 10 seeds (`sb3_anchor.md`).", ""]
