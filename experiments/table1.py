@@ -165,7 +165,7 @@ def _anchor_cells(path: Path, kind: str, reps: int) -> dict[str, object]:
 def current(args) -> None:
     """Writes ``table1_current.md`` and ``.csv`` from run directories: every row and column they hold,
     both evaluations, the paper's row and SB3's PPO (``sb3_anchor.csv``) beside them."""
-    from vacerl_rl.aggregate import EVAL_TITLES, EVALS, _poi_label, cells, collect, improvements
+    from vacerl_rl.aggregate import EVAL_TITLES, EVALS, _poi_label, _tally, cells, collect, improvements
     from vacerl_rl.stats import MIN_SEEDS
 
     runs = [r for r in collect(args.dirs) if r.status == "finished"]
@@ -191,18 +191,13 @@ def current(args) -> None:
         return next((c for d, c in given.items() if d == r.path.resolve() or d in r.path.resolve().parents),
                     "unrecorded")
 
-    commits, cpus = defaultdict(int), defaultdict(int)
-    for r in runs:
-        commits[commit(r)] += 1
-        cpus[r.summary.get("cpu_capability", "unrecorded")] += 1
     cmd = ("python experiments/table1.py current " + " ".join(map(str, args.dirs))
            + "".join(f" --commit-of {item}" for item in args.commit_of))
     md = ["# Table 1 at the current defaults: final evaluation return ×100, IQM [95% CI] · mean ± std (seeds)", "",
           f"Command: `{cmd}` (generated from the run directories; nothing gathered by hand)",
-          f"Commit: {head_commit()} (the generator); the runs' code: "
-          + ", ".join(f"{c} ({n} runs)" for c, n in sorted(commits.items()))
-          + "; their CPU capability (docs/design.md, \"The outer loop\"): "
-          + ", ".join(f"{c} ({n} runs)" for c, n in sorted(cpus.items())), "",
+          f"Commit: {head_commit()} (the generator); the runs' code: {_tally(commit(r) for r in runs)}; their CPU "
+          "capability (docs/design.md, \"The outer loop\"): "
+          + _tally(r.summary.get("cpu_capability", "unrecorded") for r in runs), "",
           "Finished runs only, each row at its preset `experiment=table1/<row>` and the PPO setting the row names; "
           "50 evaluation episodes per run and evaluation. The interquartile mean with its stratified-bootstrap "
           f"interval ({args.reps} replications, rliable); the best IQM of a row in bold. \"VACERL\" is every default "

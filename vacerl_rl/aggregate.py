@@ -333,15 +333,19 @@ def _section(runs: list[Run], kind: str, reps: int) -> tuple[list[str], list[lis
     return md + [""], lines, over, over_rows
 
 
+def _tally(values) -> str:
+    """``"a (3 runs), b (1 runs)"``: each distinct value with how many runs gave it, sorted."""
+    return ", ".join(f"{k} ({n} runs)" for k, n in sorted(Counter(map(str, values)).items()))
+
+
 def _code_line(runs: list[Run]) -> str:
     """The commits and CPU capabilities the finished runs name in ``summary.json`` (with their counts)."""
     done = [r for r in runs if r.status == "finished"]
-
-    def tally(key: str) -> str:
-        counts = Counter(str(r.summary.get(key, "unrecorded")) for r in done)
-        return ", ".join(f"{k} ({n} runs)" for k, n in sorted(counts.items()))
-
-    return f"Commit: the runs' code {tally('commit')}; their CPU capability {tally('cpu_capability')}" if done else ""
+    if not done:
+        return ""
+    commits = _tally(r.summary.get("commit", "unrecorded") for r in done)
+    cpus = _tally(r.summary.get("cpu_capability", "unrecorded") for r in done)
+    return f"Commit: the runs' code {commits}; their CPU capability {cpus}"
 
 
 def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, command: str = "",
