@@ -153,7 +153,7 @@ def one_round(st: Structure, score: str, seed: int, ranking_only: bool, contrast
 
 #: the Phase 2 / Phase 3 rules and settings a run can set (``--attention-order false`` ...), with their types
 RULES = {"attention_order": bool, "scm_failures": bool, "reduce_shortcuts": bool, "min_contrast": float,
-         "min_contrast_z": float, "contrast_context": bool, "support_order_tol": float, "min_precedence": float, "explain_away": float,
+         "min_contrast_z": float, "contrast_context": bool, "support_order_tol": float, "support_alternatives": bool, "min_precedence": float, "min_precedence_z": float, "explain_away": float,
          "rules_in_phase2": bool, "scm_hidden": int, "tf_max_episodes": int, "tf_stop_tol": float,
          "tf_attn_dropout": float, "tf_bf16": bool, "sparsity": float, "lr_eta": float, "H": int, "empty_parents": str,
          "scm_stratify": str}

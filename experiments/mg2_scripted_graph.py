@@ -81,7 +81,8 @@ def ancestors(graph, i: int) -> set:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=20, help="scripted successes (env seeds 0..)")
-    p.add_argument("--failures", type=int, default=20, help="random-policy episodes (env seeds 1000..)")
+    p.add_argument("--failures", type=int, default=20, help="random-policy episodes (env seeds from --failure-seed)")
+    p.add_argument("--failure-seed", type=int, default=1000, help="the first failed episode's env seed")
     p.add_argument("--M", type=int, default=70, help="causal.M (MG-2's Table A.4 value)")
     p.add_argument("--T", type=int, default=10)
     p.add_argument("--F_s", type=int, default=600)
@@ -104,7 +105,7 @@ def main() -> None:
     torch.set_num_threads(1)
     eps = scripted_episodes("MG-2", list(range(args.episodes)))
     if args.failures:
-        eps = with_failures(eps, random_episodes("MG-2", list(range(1000, 1000 + args.failures))))
+        eps = with_failures(eps, random_episodes("MG-2", list(range(args.failure_seed, args.failure_seed + args.failures))))
     options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("empty_parents", args.empty_parents))
                if v is not None}
     options.update(extra)
@@ -129,6 +130,7 @@ def main() -> None:
              for name, (a, o) in KEY_STEPS.items()}
     cmd = (f"python experiments/mg2_scripted_graph.py --episodes {args.episodes} --failures {args.failures} "
            f"--M {args.M} --T {args.T} --F_s {args.F_s} --Q_s {args.Q_s} --seed {args.seed}"
+           + (f" --failure-seed {args.failure_seed}" if args.failure_seed != 1000 else "")
            + (f" --scm-hidden {args.scm_hidden}" if args.scm_hidden is not None else "")
            + (f" --empty-parents {args.empty_parents}" if args.empty_parents is not None else "")
            + (" --delta" if args.delta else "") + (f" --mode {args.mode}" if args.mode != "obs_cos" else "") + (f" --set {' '.join(args.set)}" if args.set else "") + (f" --stem {args.stem}" if args.stem else "")

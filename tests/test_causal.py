@@ -20,10 +20,13 @@ from vacerl_rl.causal.scm import failure_samples, failure_weight
 from vacerl_rl.causal.tree import (
     Phase3Config,
     TreeEvidence,
+    allowed_edges,
+    alternative_causes,
     explained_away,
     follow_excess,
     low_contrast_parents,
     precedence,
+    precedence_z,
 )
 from vacerl_rl.testing import synthetic_episodes
 
@@ -491,6 +494,39 @@ def test_precedence_counts_first_occurrences():
     assert prec[1, 2].item() == pytest.approx(1 / 3) and prec[2, 1].item() == pytest.approx(2 / 3)
 
 
+def test_min_precedence_z_needs_the_order_in_enough_episodes():
+    # node 1 precedes node 2 in every episode holding both: 2 episodes, then 3
+    two = torch.tensor([[1, 2, 0], [1, 2, 0], [3, 3, 0]])
+    three = torch.tensor([[1, 2, 0], [1, 2, 0], [1, 2, 0]])
+    cfg = Phase3Config(support_order_tol=None)  # min_precedence 0.9 and min_precedence_z 1.5
+    z2, z3 = precedence_z(two, 4), precedence_z(three, 4)
+    assert z2[2, 1].item() == pytest.approx(2 ** 0.5) and z3[2, 1].item() == pytest.approx(3 ** 0.5)
+    assert z2[1, 2].item() == pytest.approx(-(2 ** 0.5)) and z2[3, 1].item() == float("-inf")  # never together
+    # 1 -> 2 is allowed at share 1.0 only once three episodes show it; 2 -> 1 never; into the root always
+    assert not bool(allowed_edges(cfg, TreeEvidence(two), 4)[2, 1])
+    assert bool(allowed_edges(cfg, TreeEvidence(three), 4)[2, 1])
+    assert not bool(allowed_edges(cfg, TreeEvidence(three), 4)[1, 2])
+    assert bool(allowed_edges(Phase3Config(support_order_tol=None, min_precedence_z=None), TreeEvidence(two), 4)[2, 1])
+    assert allowed_edges(cfg, TreeEvidence(two), 4)[0].all()
+    with pytest.raises(ValueError, match="causal.min_precedence_z"):
+        Phase3Config(min_precedence_z=-1.0)
+
+
+def test_support_order_admits_a_family_of_alternative_causes():
+    # 3 is in every success; 1 and 2 (one act in two forms) each before it in half, never together;
+    # 4 and 5 each before 3 in half too, but together in two successes: no family covers 3
+    node = torch.tensor([[1, 4, 5, 3, 0], [1, 4, 5, 3, 0], [1, 6, 6, 3, 0], [2, 6, 6, 3, 0],
+                         [2, 4, 6, 3, 0], [2, 5, 6, 3, 0]])
+    support = torch.tensor([1.0, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
+    ev = TreeEvidence(node, support)
+    on = allowed_edges(Phase3Config(min_precedence_z=None), ev, 7)
+    off = allowed_edges(Phase3Config(min_precedence_z=None, support_alternatives=False), ev, 7)
+    assert on[3, 1] and on[3, 2] and not off[3, 1] and not off[3, 2]
+    assert not on[3, 4] and not on[3, 5]  # 4 and 5 meet: each covers half, no family of them all
+    fam = alternative_causes(node, support, torch.ones(7, 7, dtype=torch.bool), 0.1)
+    assert fam[3, 1] and not fam[3, 4] and not fam[3, 6]  # 6 meets every other rare cause
+
+
 def _one_hot_episodes(steps: list, successes: int | None = None) -> TensorDict:
     """``[E, 3]`` episodes of one-hot cells (16) from lists of ``(cell, action)``; with
     ``successes``, the first that many have ``success`` True and the rest False."""
@@ -515,7 +551,7 @@ def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
     X, Y = (7, 1), (8, 2)
     steps = [[A, X, G]] * 6 + [[X, Y]] * 6  # X in every episode: contrast 0; A only in successes
     eps = _one_hot_episodes(steps, successes=6)
-    cd = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, support_order_tol=None, **TINY), n_actions=4)
+    cd = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, min_precedence_z=None, support_order_tol=None, **TINY), n_actions=4)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         g = cd(eps).get_non_tensor(("causal", "graph"))
@@ -524,7 +560,7 @@ def test_a_step_failures_hold_as_often_loses_its_edge_to_the_goal(monkeypatch):
     assert cd.last_info["low_contrast_root_edges"] == 1
     # X's edge into the root is dropped; the tree reaches X through A
     assert not bool(g.adjacency[0, x]) and int(g.depth[a]) == 1 and int(g.depth[x]) == 2
-    off = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, support_order_tol=None, min_contrast=None, min_contrast_z=None,
+    off = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, min_precedence_z=None, support_order_tol=None, min_contrast=None, min_contrast_z=None,
                                                 **TINY), n_actions=4)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -560,7 +596,7 @@ def test_the_stage_drops_an_explained_root_edge_and_keeps_the_node_through_its_c
     eps = _one_hot_episodes(steps)
 
     def graph(**kw):
-        cd = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, support_order_tol=None, **TINY, **kw),
+        cd = CausalDiscovery(CausalDiscoveryConfig(M=3, min_precedence=None, min_precedence_z=None, support_order_tol=None, **TINY, **kw),
                              n_actions=4)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -13,7 +13,9 @@ min_contrast: null
 min_contrast_z: null
 contrast_context: false
 support_order_tol: null
+support_alternatives: false
 min_precedence: null
+min_precedence_z: null
 explain_away: null
 tf_stop_tol: null
 tf_attn_dropout: null

@@ -2,8 +2,8 @@
 
 The tree grows breadth-first from the root over the edges Phase 2 learned (:func:`causal_tree`).
 Before it grows, rules select the edges it may use, each a function of the round's evidence
-(:class:`TreeEvidence`): :func:`allowed_edges` (``support_order_tol``, ``min_precedence``: which
-node may cause which) and the rules on the root's parents in :data:`ROOT_EDGE_RULES`
+(:class:`TreeEvidence`): :func:`allowed_edges` (``support_order_tol``, ``min_precedence``,
+``min_precedence_z``: which node may cause which) and the rules on the root's parents in :data:`ROOT_EDGE_RULES`
 (``min_contrast`` / ``min_contrast_z``, ``explain_away``), applied in order, each dropping edges
 into the root and counting them.
 """
@@ -18,7 +18,7 @@ import torch
 from vacerl_rl._checks import check
 
 __all__ = ["Phase3Config", "TreeEvidence", "ROOT_EDGE_RULES", "SUBSTITUTE_MARGIN", "causal_tree", "reduce_edges",
-           "precedence", "first_occurrence", "follow_excess", "allowed_edges", "low_contrast_parents", "explained_away", "prune_root_edges"]
+           "precedence_counts", "precedence", "precedence_z", "first_occurrence", "follow_excess", "alternative_causes", "allowed_edges", "low_contrast_parents", "explained_away", "prune_root_edges"]
 
 #: how much more often a substitute parent of the root is in the successes lacking a parent than
 #: in those holding it (``causal.explain_away``)
@@ -60,11 +60,21 @@ class Phase3Config:
             into the root are always kept); ``None``: no such rule. A rare step cannot be the cause
             of a step every success holds. Support, not contrast: a chain's early steps are common
             in failures that got part of the way, so their contrast is lower than their effects'.
+        support_alternatives: ``support_order_tol`` admits a rarer cause when it is one of a family
+            of causes of the effect that no success holds together and that together are as common
+            (:func:`alternative_causes`): one act in several forms, as the pickup of a key of
+            each colour, each form a node of its own, of which every success holds one.
         min_precedence: keep an edge cause → effect only if, among the successful episodes holding
             both, the cause first occurs before the effect first does in at least this share of
             them (edges into the root are always kept); ``None``: no such rule. A cause precedes
             its effect; two steps in either order (siblings of a fork, a step at a random place)
             are not cause and effect.
+        min_precedence_z: keep an edge cause → effect only if the successes holding both show the
+            order with evidence: the number in which the cause first occurs first, minus half the
+            episodes holding both, exceeds this many binomial standard errors (``sqrt(n) / 2`` for
+            ``n`` such episodes; edges into the root are always kept); ``None``: no such rule. Two
+            steps that meet in two episodes precede one another in both by chance one time in four;
+            at 1.5 an edge needs at least 3 episodes in that order (``structures_alternative_causes.md``).
         explain_away: where one of the root's parents is in at least ``1 - explain_away`` of the
             successful episodes (a necessary cause), an edge into the root from a parent below
             that share is dropped (from the graph's adjacency too) unless another parent of the
@@ -82,7 +92,9 @@ class Phase3Config:
     min_contrast_z: Optional[float] = 2.0
     contrast_context: bool = True
     support_order_tol: Optional[float] = 0.1
+    support_alternatives: bool = True
     min_precedence: Optional[float] = 0.9
+    min_precedence_z: Optional[float] = 1.5
     explain_away: Optional[float] = 0.0
 
     def __post_init__(self) -> None:
@@ -93,7 +105,7 @@ class Phase3Config:
         if self.min_contrast is not None:
             check("causal.min_contrast", self.min_contrast, -1.0 <= self.min_contrast < 1.0,
                   "a number in [-1, 1) or null (no rule)")
-        for name in ("min_contrast_z", "support_order_tol"):
+        for name in ("min_contrast_z", "support_order_tol", "min_precedence_z"):
             v = getattr(self, name)
             if v is not None:
                 check(f"causal.{name}", v, v >= 0, "a number >= 0 or null (no rule)")
@@ -267,6 +279,22 @@ def causal_tree(adjacency: torch.Tensor, scores: torch.Tensor, root: int = 0,
     return depth
 
 
+def precedence_counts(node: torch.Tensor, K: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``([K, K], [K, K])``: per pair ``[i, j]``, the episodes of ``node [E, L]`` in which j first
+    occurs before i first does, and the episodes holding both.
+
+    Examples:
+        >>> before, both = precedence_counts(torch.tensor([[1, 2, 0], [1, 2, 0], [2, 1, 0]]), 3)
+        >>> before[2, 1].item(), both[2, 1].item()
+        (2, 3)
+    """
+    L = node.shape[1]
+    first = first_occurrence(node, K)
+    held = first < L
+    pair = held[:, :, None] & held[:, None, :]  # [E, i, j]: the episode holds both
+    return ((first[:, None, :] < first[:, :, None]) & pair).sum(0), pair.sum(0)
+
+
 def precedence(node: torch.Tensor, K: int) -> torch.Tensor:
     """``[K, K]``: entry ``[i, j]`` is the share of the episodes holding nodes i and j in which j
     first occurs before i first does (0 where they never occur together), from ``node [E, L]``.
@@ -275,24 +303,77 @@ def precedence(node: torch.Tensor, K: int) -> torch.Tensor:
         >>> precedence(torch.tensor([[1, 2, 0], [1, 2, 0], [2, 1, 0]]), 3)[2, 1].item()
         0.6666666865348816
     """
-    L = node.shape[1]
-    first = first_occurrence(node, K)
-    held = first < L
-    pair = held[:, :, None] & held[:, None, :]  # [E, i, j]: the episode holds both
-    both = pair.sum(0)
-    before = ((first[:, None, :] < first[:, :, None]) & pair).sum(0)
+    before, both = precedence_counts(node, K)
     return torch.where(both > 0, before.float() / both.clamp_min(1), torch.zeros(K, K))
 
 
+def precedence_z(node: torch.Tensor, K: int) -> torch.Tensor:
+    """``[K, K]``: entry ``[i, j]`` is how many binomial standard errors the episodes in which j
+    first occurs before i exceed half of those holding both (``-inf`` where none holds both).
+
+    Examples:
+        >>> z = precedence_z(torch.tensor([[1, 2, 0], [1, 2, 0], [1, 2, 0], [1, 2, 0]]), 3)
+        >>> z[2, 1].item(), z[1, 2].item()  # 2 follows 1 in 4 of 4 episodes
+        (2.0, -2.0)
+    """
+    before, both = precedence_counts(node, K)
+    z = (before.float() - both / 2) / (both.float().sqrt() / 2).clamp_min(1e-12)
+    return torch.where(both > 0, z, torch.full((K, K), float("-inf")))
+
+
+def alternative_causes(node: torch.Tensor, support: torch.Tensor, candidates: torch.Tensor,
+                       tol: float) -> torch.Tensor:
+    """``[K, K]`` bool: where a cause j of effect i, rarer than ``support[i] - tol``, is one of a
+    family of such candidate causes of i that no successful episode holds two of, whose supports
+    sum to at least ``support[i] - tol``. The family of j is grown greedily, j first, then the other
+    rare candidates by falling support, each joining if it meets none already in the family.
+
+    Args:
+        node: ``[E, L]`` each successful episode's node per step (-1: none).
+        support: ``[K]`` each node's share of the successes holding it.
+        candidates: ``[K, K]`` bool, ``[i, j]``: j may cause i by the other rules.
+        tol: ``support_order_tol``.
+
+    Examples:
+        >>> # nodes 1 and 2 (the key of two colours), each in half the successes, both before 3
+        >>> node = torch.tensor([[1, 3, 0], [1, 3, 0], [2, 3, 0], [2, 3, 0]])
+        >>> support = torch.tensor([1.0, 0.5, 0.5, 1.0])
+        >>> alternative_causes(node, support, torch.ones(4, 4, dtype=torch.bool), 0.1)[3].tolist()
+        [False, True, True, False]
+    """
+    K = support.shape[0]
+    held = (first_occurrence(node, K) < node.shape[1]).float()
+    meet = ((held.T @ held) > 0).tolist()  # [j][k]: some success holds both
+    p = support.tolist()
+    cand = candidates.tolist()
+    out = torch.zeros(K, K, dtype=torch.bool)
+    for i in range(K):
+        need = p[i] - tol
+        rare = sorted((k for k in range(K) if k != i and cand[i][k] and p[k] < need), key=lambda k: (-p[k], k))
+        for j in rare:
+            family, total = [j], p[j]
+            for k in rare:
+                if k != j and not any(meet[k][f] for f in family):
+                    family.append(k)
+                    total += p[k]
+            out[i, j] = total >= need - 1e-6
+    return out
+
+
 def allowed_edges(cfg: Phase3Config, evidence: TreeEvidence, K: int) -> torch.Tensor:
-    """``[K, K]`` bool (``[i, j]``: j may cause i) by ``support_order_tol`` and ``min_precedence``;
-    edges into the root always."""
+    """``[K, K]`` bool (``[i, j]``: j may cause i) by ``min_precedence``, ``min_precedence_z`` and
+    ``support_order_tol`` (with ``support_alternatives``); edges into the root always."""
     allowed = torch.ones(K, K, dtype=torch.bool)
-    if cfg.support_order_tol is not None:
-        p_s = evidence.support
-        allowed &= p_s[None, :] >= p_s[:, None] - cfg.support_order_tol
     if cfg.min_precedence is not None:
         allowed &= precedence(evidence.node, K) >= cfg.min_precedence
+    if cfg.min_precedence_z is not None:
+        allowed &= precedence_z(evidence.node, K) >= cfg.min_precedence_z
+    if cfg.support_order_tol is not None:
+        p_s = evidence.support
+        order = p_s[None, :] >= p_s[:, None] - cfg.support_order_tol
+        if cfg.support_alternatives:
+            order |= alternative_causes(evidence.node, p_s, allowed & ~order, cfg.support_order_tol)
+        allowed &= order
     allowed[0] = True
     return allowed
 
