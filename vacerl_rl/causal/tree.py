@@ -2,10 +2,11 @@
 
 The tree grows breadth-first from the root over the edges Phase 2 learned (:func:`causal_tree`).
 Before it grows, rules select the edges it may use, each a function of the round's evidence
-(:class:`TreeEvidence`): :func:`allowed_edges` (``support_order_tol``, ``min_precedence``,
-``min_precedence_z``: which node may cause which) and the rules on the root's parents in :data:`ROOT_EDGE_RULES`
-(``min_contrast`` / ``min_contrast_z``, ``explain_away``), applied in order, each dropping edges
-into the root and counting them.
+(:class:`TreeEvidence`): :func:`allowed_edges` (``support_order_tol`` with
+``support_alternatives``, ``min_precedence``, ``min_precedence_z``: which node may cause which)
+and the rules on the root's parents in :data:`ROOT_EDGE_RULES` (``min_contrast`` /
+``min_contrast_z``, ``explain_away``), applied in order, each dropping edges into the root and
+counting them.
 """
 
 from __future__ import annotations
