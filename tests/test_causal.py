@@ -495,9 +495,9 @@ def test_precedence_counts_first_occurrences():
 
 
 def test_min_precedence_z_needs_the_order_in_enough_episodes():
-    # node 1 precedes node 2 in every episode holding both: 2 episodes, then 3
-    two = torch.tensor([[1, 2, 0], [1, 2, 0], [3, 3, 0]])
-    three = torch.tensor([[1, 2, 0], [1, 2, 0], [1, 2, 0]])
+    # node 1 precedes node 2 in every episode holding both: 2 episodes, then 3; 2 is in 4 successes
+    two = torch.tensor([[1, 2, 0], [1, 2, 0], [3, 2, 0], [3, 2, 0]])
+    three = torch.tensor([[1, 2, 0], [1, 2, 0], [1, 2, 0], [3, 2, 0]])
     cfg = Phase3Config(support_order_tol=None)  # min_precedence 0.9 and min_precedence_z 1.5
     z2, z3 = precedence_z(two, 4), precedence_z(three, 4)
     assert z2[2, 1].item() == pytest.approx(2 ** 0.5) and z3[2, 1].item() == pytest.approx(3 ** 0.5)
@@ -508,6 +508,12 @@ def test_min_precedence_z_needs_the_order_in_enough_episodes():
     assert not bool(allowed_edges(cfg, TreeEvidence(three), 4)[1, 2])
     assert bool(allowed_edges(Phase3Config(support_order_tol=None, min_precedence_z=None), TreeEvidence(two), 4)[2, 1])
     assert allowed_edges(cfg, TreeEvidence(two), 4)[0].all()
+    # a round whose effect is in one or two successes keeps their order: as much as they can show
+    one = torch.tensor([[1, 2, 0]])
+    assert bool(allowed_edges(cfg, TreeEvidence(one), 4)[2, 1]) and not bool(allowed_edges(cfg, TreeEvidence(one), 4)[1, 2])
+    both_of_two = torch.tensor([[1, 2, 0], [1, 2, 0]])
+    assert bool(allowed_edges(cfg, TreeEvidence(both_of_two), 4)[2, 1])
+    assert not bool(allowed_edges(cfg, TreeEvidence(torch.tensor([[1, 2, 0], [3, 2, 0]])), 4)[2, 1])  # 1 in one of 2
     with pytest.raises(ValueError, match="causal.min_precedence_z"):
         Phase3Config(min_precedence_z=-1.0)
 

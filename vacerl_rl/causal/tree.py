@@ -72,10 +72,13 @@ class Phase3Config:
             are not cause and effect.
         min_precedence_z: keep an edge cause → effect only if the successes holding both show the
             order with evidence: the number in which the cause first occurs first, minus half the
-            episodes holding both, exceeds this many binomial standard errors (``sqrt(n) / 2`` for
-            ``n`` such episodes; edges into the root are always kept); ``None``: no such rule. Two
-            steps that meet in two episodes precede one another in both by chance one time in four;
-            at 1.5 an edge needs at least 3 episodes in that order (``structures_alternative_causes.md``).
+            episodes holding both, reaches this many binomial standard errors (``sqrt(n) / 2`` for
+            ``n`` such episodes), or ``sqrt(m)`` where the effect is in only ``m < z²`` successes (as
+            much as they can show: the cause before it in every one); edges into the root are
+            always kept; ``None``: no such rule. Two steps that meet in two of many successes
+            precede one another in both by chance one time in four; at 1.5 an edge into a step of 3
+            or more successes needs at least 3 in that order, while a round with one success keeps
+            that episode's order (``structures_alternative_causes.md``).
         explain_away: where one of the root's parents is in at least ``1 - explain_away`` of the
             successful episodes (a necessary cause), an edge into the root from a parent below
             that share is dropped (from the graph's adjacency too) unless another parent of the
@@ -368,7 +371,9 @@ def allowed_edges(cfg: Phase3Config, evidence: TreeEvidence, K: int) -> torch.Te
     if cfg.min_precedence is not None:
         allowed &= precedence(evidence.node, K) >= cfg.min_precedence
     if cfg.min_precedence_z is not None:
-        allowed &= precedence_z(evidence.node, K) >= cfg.min_precedence_z
+        held = (first_occurrence(evidence.node, K) < evidence.node.shape[1]).sum(0).float()  # [K]
+        need = held.sqrt().clamp_max(cfg.min_precedence_z)[:, None]  # per effect
+        allowed &= precedence_z(evidence.node, K) >= need - 1e-6
     if cfg.support_order_tol is not None:
         p_s = evidence.support
         order = p_s[None, :] >= p_s[:, None] - cfg.support_order_tol
