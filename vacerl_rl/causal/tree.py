@@ -307,8 +307,16 @@ def precedence(node: torch.Tensor, K: int) -> torch.Tensor:
         >>> precedence(torch.tensor([[1, 2, 0], [1, 2, 0], [2, 1, 0]]), 3)[2, 1].item()
         0.6666666865348816
     """
-    before, both = precedence_counts(node, K)
-    return torch.where(both > 0, before.float() / both.clamp_min(1), torch.zeros(K, K))
+    return _share(*precedence_counts(node, K))
+
+
+def _share(before: torch.Tensor, both: torch.Tensor) -> torch.Tensor:
+    return torch.where(both > 0, before.float() / both.clamp_min(1), torch.zeros_like(before, dtype=torch.float))
+
+
+def _z(before: torch.Tensor, both: torch.Tensor) -> torch.Tensor:
+    z = (before.float() - both / 2) / (both.float().sqrt() / 2).clamp_min(1e-12)
+    return torch.where(both > 0, z, torch.full_like(z, float("-inf")))
 
 
 def precedence_z(node: torch.Tensor, K: int) -> torch.Tensor:
@@ -320,9 +328,7 @@ def precedence_z(node: torch.Tensor, K: int) -> torch.Tensor:
         >>> z[2, 1].item(), z[1, 2].item()  # 2 follows 1 in 4 of 4 episodes
         (2.0, -2.0)
     """
-    before, both = precedence_counts(node, K)
-    z = (before.float() - both / 2) / (both.float().sqrt() / 2).clamp_min(1e-12)
-    return torch.where(both > 0, z, torch.full((K, K), float("-inf")))
+    return _z(*precedence_counts(node, K))
 
 
 def alternative_causes(node: torch.Tensor, support: torch.Tensor, candidates: torch.Tensor,
@@ -368,12 +374,14 @@ def allowed_edges(cfg: Phase3Config, evidence: TreeEvidence, K: int) -> torch.Te
     """``[K, K]`` bool (``[i, j]``: j may cause i) by ``min_precedence``, ``min_precedence_z`` and
     ``support_order_tol`` (with ``support_alternatives``); edges into the root always."""
     allowed = torch.ones(K, K, dtype=torch.bool)
-    if cfg.min_precedence is not None:
-        allowed &= precedence(evidence.node, K) >= cfg.min_precedence
-    if cfg.min_precedence_z is not None:
-        held = (first_occurrence(evidence.node, K) < evidence.node.shape[1]).sum(0).float()  # [K]
-        need = held.sqrt().clamp_max(cfg.min_precedence_z)[:, None]  # per effect
-        allowed &= precedence_z(evidence.node, K) >= need - 1e-6
+    if cfg.min_precedence is not None or cfg.min_precedence_z is not None:
+        before, both = precedence_counts(evidence.node, K)  # once for both rules
+        if cfg.min_precedence is not None:
+            allowed &= _share(before, both) >= cfg.min_precedence
+        if cfg.min_precedence_z is not None:
+            held = both.diagonal().float()  # [K]: the successes holding each node
+            need = held.sqrt().clamp_max(cfg.min_precedence_z)[:, None]  # per effect
+            allowed &= _z(before, both) >= need - 1e-6
     if cfg.support_order_tol is not None:
         p_s = evidence.support
         order = p_s[None, :] >= p_s[:, None] - cfg.support_order_tol
