@@ -168,7 +168,8 @@ def current(args) -> None:
     from vacerl_rl.aggregate import EVAL_TITLES, EVALS, _poi_label, _tally, cells, collect, improvements
     from vacerl_rl.stats import MIN_SEEDS
 
-    runs = [r for r in collect(args.dirs) if r.status == "finished"]
+    all_runs = collect(args.dirs)
+    runs = [r for r in all_runs if r.status == "finished"]
     if not runs:
         raise SystemExit(f"no finished run below {', '.join(map(str, args.dirs))}")
     labels = sorted({r.method for r in runs})
@@ -258,6 +259,7 @@ def current(args) -> None:
                     md.append(f"- {row}: VACERL " + "; ".join(said) if said
                               else f"- {row}: VACERL not separated from any column")
         md.append("")
+    md += _unfinished_lines(all_runs, methods)
     missing = [t for t in PAPER if not any(_task(row).startswith(t) for row in rows)]
     if missing:
         md += [f"Rows of the paper's Table 1 with no run here: {', '.join(missing)}.", ""]
@@ -269,6 +271,34 @@ def current(args) -> None:
                     "poi_high", "verdict"])
         w.writerows(csv_lines)
     log.info("wrote %s and %s", out.with_suffix(".md"), out.with_suffix(".csv"))
+
+
+def _unfinished_lines(runs: list, methods: list[str]) -> list[str]:
+    """A section of the runs not finished (in flight or interrupted, resumable with ``resume=``): how far
+    each got against its budget, its last evaluation both ways and its training successes."""
+    todo = sorted((r for r in runs if r.status == "unfinished"),
+                  key=lambda r: (r.row, methods.index(r.method) if r.method in methods else 99, r.seed))
+    if not todo:
+        return []
+    lines = ["## Runs not finished (in no cell above)", "",
+             "| row | method | seed | frames reached / budget | last evaluation, greedy · sampled (at frames) "
+             "| training successes |", "|---|---|---|---|---|---|"]
+    for r in todo:
+        metrics = _rows(r.path / "metrics.csv")
+        last = metrics[-1] if metrics else {}
+        budget = OmegaConf.load(r.path / ".hydra" / "config.yaml").get("frames")
+        reached = f"{int(last['frames']):,}" if last else "0"
+        evals = [row for row in metrics if row.get("eval_return") not in (None, "")]
+        if evals:
+            e = evals[-1]
+            greedy, sampled = (e.get(f"eval_return_{k}") or e["eval_return"] for k in ("greedy", "stochastic"))
+            ev = f"{100 * float(greedy):.0f} · {100 * float(sampled):.0f} ({int(e['frames']):,})"
+        else:
+            ev = "–"
+        successes = last.get("train_success_episodes") or "0"
+        lines.append(f"| {r.row} | {CURRENT_COLUMNS.get(r.method, r.method)} | {r.seed} | {reached} / "
+                     f"{f'{int(budget):,}' if budget else '–'} | {ev} | {int(float(successes))} |")
+    return [*lines, ""]
 
 
 def cells_table(args) -> None:

@@ -38,3 +38,16 @@ def test_current_writes_rliable_cells_the_papers_row_sb3_and_the_runs_commits(tm
     assert rows[("greedy", "none")]["verdict"] in ("better", "worse", "not separated")
     sb3_row = next(line for line in text.splitlines() if line.startswith("| FL-4x4, SB3's PPO"))
     assert "50 ± 71 (2)" in sb3_row  # SB3's seeds only, not this project's
+
+
+def test_current_lists_the_unfinished_runs_with_the_frames_they_reached(tmp_path):
+    mr = tmp_path / "mr"
+    _run(mr, "none_s0", "none", 0, 1.0, both=(1.0, 0.5))
+    _run(mr, "count_s1", "count", 1, 0.3, status="unfinished")  # evaluated 0.1 at 512 frames, 0.3 at 1,024
+    out = tmp_path / "t1.md"
+    table1.current(argparse.Namespace(dirs=[mr], out=out, sb3=tmp_path / "none.csv", reps=200, commit_of=[]))
+    text = out.read_text()
+    assert "## Runs not finished (in no cell above)" in text
+    assert "| FL-4x4, n_steps 256 | Count | 1 | 1,024 / – | 30 · 30 (1,024) | 1 |" in text
+    rows = list(csv.DictReader(out.with_suffix(".csv").open()))
+    assert {r["method"] for r in rows} == {"none"}  # the unfinished run is in no cell
