@@ -163,3 +163,19 @@ def test_a_run_evaluated_only_at_its_end_is_a_point_on_the_curves(tmp_path, monk
     monkeypatch.setattr(aggregate, "_curve", lambda r: drawn.append(real(r)) or drawn[-1])
     assert main([str(mr), "--reps", "50"]) == 0
     assert drawn == [[(1024, 0.5)]]
+
+
+def test_curves_draw_an_unfinished_run_dashed_to_the_frames_it_reached(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from vacerl_rl.aggregate import _curves_figure
+
+    _run(tmp_path, "a", "none", 0, 0.5)
+    _run(tmp_path, "b", "count", 0, 0.3, status="unfinished")  # evaluated at 512 and 1,024 frames
+    fig = _curves_figure(collect([tmp_path]))
+    lines = {line.get_label(): line for line in fig.axes[0].get_lines()}
+    assert set(lines) == {"PPO (1)", "Count, not finished (1)"}
+    dashed = lines["Count, not finished (1)"]
+    assert dashed.get_linestyle() == "--" and list(dashed.get_xdata()) == [512, 1024]
+    assert list(dashed.get_ydata()) == [0.1, 0.3]
+    plt.close(fig)

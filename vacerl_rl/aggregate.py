@@ -18,7 +18,8 @@ runs are named, and with ``--expected-seeds`` so are the missing ones.
 Writes ``<out>.md``; ``<out>.csv`` (one line per evaluation, row and method: ``n``, ``mean``, ``std``, ``iqm``,
 ``iqm_low``, ``iqm_high`` and VACERL's ``poi``, ``poi_low``, ``poi_high`` over that method, as numbers
 in [0, 1]); ``<out>_curves.png`` (eval return against frames, mean and min-max band over finished
-seeds, one panel per row; a run evaluated only at its end is a marker) and ``<out>_profiles.png``
+seeds, one panel per row, each unfinished run dashed up to the frames it reached; a run evaluated
+only at its end is a marker) and ``<out>_profiles.png``
 (performance profiles over the rows every method ran). ``<out>`` defaults to ``<first dir>_aggregate``
 beside the first directory.
 """
@@ -271,6 +272,15 @@ def _curve(r: Run) -> list[tuple[int, float]]:
 
 
 def _curves(runs: list[Run], path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = _curves_figure(runs)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _curves_figure(runs: list[Run]):
+    """The curves figure: a panel per row, a mean and min-max band per method, dashed unfinished runs."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -282,22 +292,30 @@ def _curves(runs: list[Run], path: Path) -> None:
         for m in _methods(runs):
             curves = [_curve(r) for r in runs if r.row == row and r.method == m and r.status == "finished"]
             curves = [c for c in curves if c]
-            if not curves:
-                continue
-            frames = sorted({f for c in curves for f, _ in c})
-            at = [[dict(c).get(f) for c in curves] for f in frames]
-            pts = [(f, [v for v in vs if v is not None]) for f, vs in zip(frames, at)]
-            xs = [f for f, vs in pts if vs]
-            mean = [statistics.mean(vs) for _, vs in pts if vs]
-            ax.plot(xs, mean, marker="o" if len(xs) == 1 else None, label=f"{TITLES.get(m, m)} ({len(curves)})")
-            ax.fill_between(xs, [min(vs) for _, vs in pts if vs], [max(vs) for _, vs in pts if vs], alpha=0.2)
+            color = None
+            if curves:
+                frames = sorted({f for c in curves for f, _ in c})
+                at = [[dict(c).get(f) for c in curves] for f in frames]
+                pts = [(f, [v for v in vs if v is not None]) for f, vs in zip(frames, at)]
+                xs = [f for f, vs in pts if vs]
+                mean = [statistics.mean(vs) for _, vs in pts if vs]
+                (line,) = ax.plot(xs, mean, marker="o" if len(xs) == 1 else None,
+                                  label=f"{TITLES.get(m, m)} ({len(curves)})")
+                ax.fill_between(xs, [min(vs) for _, vs in pts if vs], [max(vs) for _, vs in pts if vs], alpha=0.2)
+                color = line.get_color()
+            # runs still going (a long row across stops): each its own dashed curve, up to the frames it reached
+            going = [r.curve for r in runs if r.row == row and r.method == m and r.status == "unfinished" and r.curve]
+            for i, c in enumerate(going):
+                (line,) = ax.plot([f for f, _ in c], [v for _, v in c], ls="--", lw=1, color=color,
+                                  marker="o" if len(c) == 1 else None,
+                                  label=f"{TITLES.get(m, m)}, not finished ({len(going)})" if i == 0 else None)
+                color = line.get_color()
         ax.set_title(row)
         ax.set_xlabel("frames")
         ax.set_ylabel("eval return")
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    return fig
 
 
 def _section(runs: list[Run], kind: str, reps: int) -> tuple[list[str], list[list], dict[str, np.ndarray], list[str]]:
