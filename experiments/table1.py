@@ -15,7 +15,8 @@ reward per step, the tree's nodes at each discovery round (``rounds.csv``; "–"
 build no graph) and wall seconds; ``cells`` prints the table of the given sweeps' finished runs only
 (nothing written), then each cell's value per seed; ``current`` writes ``table1_current.md`` and
 ``.csv`` from the given run directories with the rliable statistics of ``vacerl-aggregate``, both
-evaluations, the paper's rows and SB3's PPO from ``sb3_anchor.csv``.
+evaluations, the paper's rows and SB3's PPO from ``sb3_anchor.csv``, and lists the runs not finished
+(a long row in flight across stops) with the frames each reached and its last evaluation.
 """
 
 from __future__ import annotations
