@@ -116,8 +116,9 @@ class HACLevel:
                                        horizon=cfg.horizon, norms=critic_norms)
         self.loss = HACLoss(self.actor, self.critic, horizon=cfg.horizon, gamma=cfg.gamma)
         self.optim = ActorCriticOptimizer(self.loss, cfg.lr)
-        self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(),
-                                             batch_size=cfg.batch_size)
+        # no batch_size here: update() asks for min(batch_size, stored), which torchrl warns about when it
+        # differs from a constructor's batch_size
+        self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler())
 
     def store(self, transitions: TensorDictBase) -> None:
         """Adds transitions to the buffer and their observations and goals to the statistics."""
