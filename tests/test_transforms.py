@@ -423,6 +423,29 @@ def test_episode_cap_bounds_every_episode_below_the_goal(num_envs):
         CausalRewardTransform(g, episode_cap=0.9)
 
 
+def test_attention_alone_pays_alpha_times_the_score_at_every_visit():
+    t = AttentionRewardTransform(alpha=0.1, mode="exact", n_actions=4, count_term=False)
+    t.update_table(torch.stack([fl_step(1, 2), fl_step(5, 1)]), torch.tensor([0.8, 0.2]))
+    r = visit(t, torch.stack([OBS[1], OBS[5], OBS[1], OBS[1], OBS[3]]), torch.tensor([2, 1, 2, 2, 0]))
+    assert r.tolist() == pytest.approx([0.08, 0.02, 0.08, 0.08, 0.0])
+    assert t.counts.tolist() == [3, 1]  # still counted
+    again = AttentionRewardTransform(alpha=0.1, mode="exact", n_actions=4)
+    again.load_state_dict(t.state_dict())
+    assert again.count_term is False
+
+
+def test_the_attention_ablation_preset_drops_the_count_term():
+    from hydra import compose, initialize_config_dir
+
+    from vacerl_rl.train import CONF_DIR
+
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["experiment=ablation/mg2_attention_only"])
+    assert cfg.exploration.name == "attention" and cfg.exploration.count_term is False
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        assert compose(config_name="config", overrides=["exploration=attention"]).exploration.count_term is True
+
+
 def test_without_the_count_term_every_paying_visit_pays_r_causal():
     g = chain_graph()
     t = CausalRewardTransform(g, alpha=0.3, count_term=False)

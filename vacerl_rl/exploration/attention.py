@@ -1,4 +1,5 @@
-"""``exploration=attention``: the ATTENTION baseline, ``alpha * a_s(o, a) / sqrt(n)`` from Phase 1's dictionary."""
+"""``exploration=attention``: the ATTENTION baseline, ``alpha * a_s(o, a) / sqrt(n)`` from Phase 1's dictionary
+(``count_term=false``: ``alpha * a_s(o, a)``, the paper's ablation of Phase 2)."""
 
 from __future__ import annotations
 
@@ -19,10 +20,14 @@ __all__ = ["AttentionConfig", "AttentionExploration"]
 class AttentionConfig(ExplorationConfig):
     """Attributes:
         alpha: bonus scale (0.001 in the paper).
+        count_term: divide by ``sqrt(n)`` as the paper's ATTENTION baseline does ("for fairness",
+            Eq. 6's count); ``false``: ``alpha * a_s(o, a)`` alone, the paper's ablation of Phase 2
+            (``experiment=ablation/mg2_attention_only``).
     """
 
     name: str = "attention"
     alpha: float = 0.001
+    count_term: bool = True
 
     def __post_init__(self) -> None:
         check("exploration.alpha", self.alpha, self.alpha >= 0, "a number >= 0")
@@ -42,7 +47,7 @@ class AttentionExploration(DiscoveryMethod):
     def __init__(self, cfg: AttentionConfig, ctx: RunContext) -> None:
         super().__init__(cfg, replace(ctx, causal=replace(ctx.causal, tf_stop_tol=None)))
         self.bonus = AttentionRewardTransform(alpha=cfg.alpha, mode=ctx.causal.mode, phi_sim=ctx.causal.phi_sim,
-                                              n_actions=ctx.n_actions)
+                                              n_actions=ctx.n_actions, count_term=cfg.count_term)
         self.transform = Compose(self.bonus, AddIntrinsicReward())
 
     def round(self, index: int, frames: int) -> Round:

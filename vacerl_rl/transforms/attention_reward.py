@@ -25,6 +25,8 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
     Args:
         alpha: bonus scale (0.001 in the paper).
         mode, phi_sim, n_actions: the ``is_sim`` used to match a step to an entry.
+        count_term: divide by ``sqrt(n)`` (the count augmentation of Eq. 6); ``False`` pays
+            ``alpha * a_s(o, a)`` at every visit (the paper's ablation of Phase 2, "attention alone").
 
     Examples:
         >>> t = AttentionRewardTransform(alpha=1.0, mode="exact", n_actions=2)
@@ -34,9 +36,10 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
     """
 
     def __init__(self, alpha: float = 0.001, mode: str = "exact", phi_sim: float = 0.9,
-                 n_actions: int | None = None, **kwargs) -> None:
+                 n_actions: int | None = None, count_term: bool = True, **kwargs) -> None:
         super().__init__(**kwargs)
         self.alpha, self.mode, self.phi_sim, self.n_actions = float(alpha), mode, float(phi_sim), n_actions
+        self.count_term = bool(count_term)
         self.table = torch.zeros(0, 0)
         self.scores = torch.zeros(0)
         self.counts = torch.zeros(0, dtype=torch.long)
@@ -71,16 +74,18 @@ class AttentionRewardTransform(IntrinsicRewardTransform):
         ids = entry[hit]
         visits = count_visits(self.counts, ids, update)
         bonus = torch.zeros(n)
-        bonus[hit] = self.alpha * self.scores[ids] / visits.float().sqrt()
+        bonus[hit] = self.alpha * self.scores[ids] / (visits.float().sqrt() if self.count_term else 1.0)
         return bonus
 
     def get_extra_state(self) -> Any:
         e = self.encoder
         return {"table": self.table.clone(), "scores": self.scores.clone(), "counts": self.counts.clone(),
+                "count_term": self.count_term,
                 "encoder": {"proj": list(e.proj), "step_input": e.step_input, "whiten": e.whiten}}
 
     def set_extra_state(self, state: Any) -> None:
         self.table, self.scores, self.counts = state["table"], state["scores"], state["counts"]
+        self.count_term = state.get("count_term", True)
         self._index = NodeIndex(self.table, self.mode, self.phi_sim, self.n_actions)
         e = state["encoder"]
         self.encoder = StepEncoder(self.n_actions, e["step_input"], tuple(e["proj"]), e["whiten"])
