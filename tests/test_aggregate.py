@@ -179,3 +179,21 @@ def test_curves_draw_an_unfinished_run_dashed_to_the_frames_it_reached(tmp_path)
     assert dashed.get_linestyle() == "--" and list(dashed.get_xdata()) == [512, 1024]
     assert list(dashed.get_ydata()) == [0.1, 0.3]
     plt.close(fig)
+
+
+def test_split_names_a_column_per_value_of_a_swept_key(tmp_path, capsys):
+    for s, (m, ret) in enumerate([(20, 0.2), (100, 0.9), (20, 0.4), (100, 0.7)]):
+        _run(tmp_path, f"{s}_M{m}", "vacerl", s // 2, ret, extra=VACERL)
+        cfg = OmegaConf.load(tmp_path / f"{s}_M{m}" / ".hydra" / "config.yaml")
+        cfg.causal = {"M": m}
+        OmegaConf.save(cfg, tmp_path / f"{s}_M{m}" / ".hydra" / "config.yaml")
+    _run(tmp_path, "att", "attention", 0, 0.1, extra={"count_term": False})
+    runs = collect([tmp_path], split=("causal.M",))
+    assert sorted({r.method for r in runs}) == ["attention no count", "vacerl M=100", "vacerl M=20"]
+    methods, rows = table(runs, kind="stochastic")
+    assert methods == ["attention no count", "vacerl M=20", "vacerl M=100"]  # numbers in order of value
+    assert rows[0][1][1:] == ["30 [20, 40] · 30 ± 14 (2)", "**80 [70, 90] · 80 ± 14 (2)**"]
+    with pytest.raises(SystemExit):
+        main([str(tmp_path), "--out", str(tmp_path / "agg"), "--split", "causal.N"])
+    assert "split key 'causal.N': no run's .hydra/config.yaml has it" in capsys.readouterr().err
+    assert not (tmp_path / "agg.md").exists()  # nothing written

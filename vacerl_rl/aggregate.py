@@ -30,6 +30,7 @@ import argparse
 import csv
 import json
 import logging
+import re
 import statistics
 import sys
 from collections import Counter
@@ -68,7 +69,8 @@ def method_label(cfg: DictConfig) -> str:
     ``none`` for ``vacerl_paper``, and for a run made before the key existed), `` strat-structural`` / `` strat-both`` with
     ``causal.scm_stratify`` set for a method with rounds, and `` +head`` / `` -head`` when
     ``schedule.random_head`` was set (``none +head``: PPO alone with the
-    random head phase of the methods with rounds).
+    random head phase of the methods with rounds); ``attention no count`` for ATTENTION without its
+    count term (the paper's Phase 2 ablation).
 
     Runs made before the reward keys moved to the exploration group read them from the causal group.
     """
@@ -84,6 +86,8 @@ def method_label(cfg: DictConfig) -> str:
 
 def _reward_label(cfg: DictConfig) -> str:
     name = str(cfg.exploration.name)
+    if name == "attention" and not cfg.exploration.get("count_term", True):
+        return "attention no count"
     if name != "vacerl":
         return name
     old = cfg.get("causal", {})
@@ -146,22 +150,48 @@ def _read_run(path: Path) -> Run:
     return Run(path, row_label(cfg), method_label(cfg), int(cfg.seed), status, value, curve, s, returns)
 
 
-def collect(dirs: list[Path]) -> list[Run]:
-    """Every run below ``dirs`` (a directory with ``.hydra/config.yaml``, resumes' records excluded)."""
-    runs = []
+_ABSENT = object()
+
+
+def collect(dirs: list[Path], split: tuple[str, ...] = ()) -> list[Run]:
+    """Every run below ``dirs`` (a directory with ``.hydra/config.yaml``, resumes' records excluded).
+
+    ``split``: config keys (``causal.M``) whose values name the column too (``vacerl M=70``), for a sweep
+    over a setting the method label does not show.
+    """
+    runs, seen = [], {}
     for d in dirs:
         if not Path(d).is_dir():
             raise FileNotFoundError(f"{d}: no such directory")
         for cfg in sorted(Path(d).rglob(".hydra/config.yaml")):
             if cfg.parent.parent.name == ".hydra":  # .hydra/resume/config.yaml of a resumed run
                 continue
-            runs.append(_read_run(cfg.parent.parent))
+            run = _read_run(cfg.parent.parent)
+            if split:
+                conf = OmegaConf.load(cfg)
+                values = {key: OmegaConf.select(conf, key, default=_ABSENT) for key in split}
+                for key, v in values.items():
+                    seen.setdefault(key, False)
+                    seen[key] |= v is not _ABSENT
+                run.method += "".join(f" {key.rsplit('.', 1)[-1]}={v}" for key, v in values.items()
+                                      if v is not _ABSENT)
+            runs.append(run)
+    missing = [key for key, found in seen.items() if not found]
+    if runs and missing:
+        raise ValueError(f"split key {missing[0]!r}: no run's .hydra/config.yaml has it; give a dotted key "
+                         "of the config, e.g. causal.M")
     return runs
 
 
 def _methods(runs: list[Run]) -> list[str]:
     seen = {r.method for r in runs}
-    return [m for m in METHOD_ORDER if m in seen] + sorted(seen - set(METHOD_ORDER))
+    return [m for m in METHOD_ORDER if m in seen] + sorted(seen - set(METHOD_ORDER), key=_natural)
+
+
+def _natural(label: str) -> list:
+    """Sort key that orders the numbers in a label by value (``M=20`` before ``M=100``)."""
+    return [(0, float(t), "") if t.replace(".", "", 1).isdigit() else (1, 0.0, t)
+            for t in re.split(r"(\d+(?:\.\d+)?)", label) if t]
 
 
 def _scores(runs: list[Run], row: str, method: str, kind: str) -> list[float]:
@@ -413,13 +443,19 @@ def main(argv: list[str] | None = None) -> int:
                    help="output path without extension (default: <first dir>_aggregate beside it)")
     p.add_argument("--expected-seeds", type=int, nargs="*", default=None, help="name the seeds that are missing")
     p.add_argument("--reps", type=int, default=DEFAULT_REPS, help="bootstrap replications of every interval")
+    p.add_argument("--split", nargs="+", default=[], metavar="KEY",
+                   help="config keys whose values name the column too (causal.M: a column per M of a sweep)")
     args = p.parse_args(argv)
     if args.reps < 1:
         p.error(f"--reps must be >= 1, got {args.reps}")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     out = args.out if args.out is not None else args.dirs[0].parent / f"{args.dirs[0].resolve().name}_aggregate"
-    runs = collect(args.dirs)
-    problems = write(runs, out, args.expected_seeds, "vacerl-aggregate " + " ".join(map(str, args.dirs)), args.reps)
+    try:
+        runs = collect(args.dirs, tuple(args.split))
+    except ValueError as e:
+        p.error(str(e))
+    command = "vacerl-aggregate " + " ".join(map(str, args.dirs)) + "".join(f" --split {k}" for k in args.split)
+    problems = write(runs, out, args.expected_seeds, command, args.reps)
     for line in problems:
         log.warning("%s", line)
     for d in args.dirs:
