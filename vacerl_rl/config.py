@@ -96,14 +96,19 @@ class EvalConfig:
         every: frames between evaluations (0: only at the end).
         deterministic: PPO acts by the mode of its policy instead of sampling (HAC and DDPG+HER
             always evaluate without noise).
+        num_envs: envs PPO's evaluation steps as one batch, the episodes split among them
+            (:func:`~vacerl_rl.evaluation.evaluate_policy`; at most ``episodes``; 1: one episode
+            after another). HAC and DDPG+HER play theirs one after another.
     """
 
     episodes: int = 50
     every: int = 0
     deterministic: bool = False
+    num_envs: int = 10
 
     def __post_init__(self) -> None:
         check("eval.episodes", self.episodes, int(self.episodes) >= 1, "an integer >= 1")
+        check("eval.num_envs", self.num_envs, int(self.num_envs) >= 1, "an integer >= 1")
         check("eval.every", self.every, int(self.every) >= 0, "an integer >= 0 (0: only at the end)")
 
 

@@ -54,10 +54,18 @@ def evaluate_episodes(rollout: Callable[[], TensorDictBase], episodes: int) -> d
 @torch.no_grad()
 def evaluate_policy(env: EnvBase, policy: Callable, episodes: int, max_steps: int,
                     deterministic: bool = False) -> dict[str, float]:
-    """:func:`evaluate_episodes` of a TensorDict policy on a single env.
+    """Mean return and success rate of a TensorDict policy over ``episodes`` episodes.
+
+    On an unbatched env the episodes are played one after another (:func:`evaluate_episodes`); on a
+    batched env of ``E`` envs (``make_env(..., num_envs=E)``) they are split as evenly as they go, env
+    ``i`` playing the first ``episodes // E`` (one more for ``i < episodes % E``) of its own episodes,
+    all envs stepped as one batch: every env's quota is fixed beforehand, so short episodes are not
+    favoured. The evaluation draws its random actions from a fork of torch's generator, so training
+    after it draws what it would have drawn without it.
 
     Args:
-        env: an unbatched env from :func:`vacerl_rl.envs.make_env` (seeded with evaluation seeds).
+        env: an env from :func:`vacerl_rl.envs.make_env` (seeded with evaluation seeds), unbatched or
+            batched ``[E]``; its time limit ends an episode.
         policy: the actor.
         episodes: number of episodes.
         max_steps: rollout cap per episode (the task's max steps).
@@ -72,5 +80,34 @@ def evaluate_policy(env: EnvBase, policy: Callable, episodes: int, max_steps: in
         ['eval_return', 'eval_success']
     """
     etype = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
-    with set_exploration_type(etype):
+    with torch.random.fork_rng(devices=[]), set_exploration_type(etype):
+        if env.batch_size:
+            return _evaluate_batched(env, policy, episodes, max_steps)
         return evaluate_episodes(lambda: env.rollout(max_steps, policy, break_when_any_done=True), episodes)
+
+
+def _evaluate_batched(env: EnvBase, policy: Callable, episodes: int, max_steps: int) -> dict[str, float]:
+    """:func:`evaluate_policy` on a batched env: each env plays its quota of whole episodes."""
+    (n,) = env.batch_size
+    quota = torch.full((n,), episodes // n) + (torch.arange(n) < episodes % n)
+    ended = torch.zeros(n, dtype=torch.long)
+    ret, steps = torch.zeros(n), torch.zeros(n, dtype=torch.long)
+    total_return = successes = 0.0
+    td = env.reset()
+    for _ in range(max_steps * int(quota.max())):
+        if bool((ended >= quota).all()):
+            break
+        td, root = env.step_and_maybe_reset(policy(td))
+        nxt = td["next"]
+        playing = ended < quota
+        ret += nxt["reward"].reshape(n) * playing
+        steps += 1
+        # the env's time limit ends an episode; the cap stands in for it on an env without one
+        end = playing & (nxt["done"].reshape(n) | (steps >= max_steps))
+        if bool(end.any()):
+            total_return += float(ret[end].sum())
+            successes += float((nxt["success"].reshape(n) & end).sum())
+            ret[end], steps[end] = 0.0, 0
+            ended += end
+        td = root
+    return {"eval_return": total_return / episodes, "eval_success": successes / episodes}

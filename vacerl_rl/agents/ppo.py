@@ -92,10 +92,11 @@ class PPOAgent(Agent):
         # with the other backends the workers step their own envs; this one gives the specs
         self.env = self._make_env(conf.seed, self.cfg.num_envs if self.local else 1)
         self.episode_ids = None if self.local else EpisodeIds(self.cfg.num_envs)
-        self.eval_env = self._make_env(conf.seed + EVAL_SEED_OFFSET)
+        eval_envs = min(conf.eval.num_envs, conf.eval.episodes)
+        self.eval_env = self._make_env(conf.seed + EVAL_SEED_OFFSET, eval_envs)
         # the greedy evaluation plays the same evaluation episodes on a twin, so the sampled one's
         # episodes and random draws stay what they were without it
-        self.greedy_eval_env = self._make_env(conf.seed + EVAL_SEED_OFFSET)
+        self.greedy_eval_env = self._make_env(conf.seed + EVAL_SEED_OFFSET, eval_envs)
         self.n_actions = int(self.env.action_spec.space.n)
         self.obs_shape = tuple(self.env.observation_spec["observation"].shape[len(self.env.batch_size):])
         #: the observation's encoder kind (MiniHack's depends on ``task.minihack_obs_key``)
