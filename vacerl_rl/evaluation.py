@@ -102,7 +102,7 @@ def _evaluate_batched(env: EnvBase, policy: Callable, episodes: int, max_steps: 
         playing = ended < quota
         ret += nxt["reward"].reshape(n) * playing
         steps += 1
-        # the env's time limit ends an episode; the cap stands in for it on an env without one
+        # make_env's time limit ends an episode at max_steps; the cap scores one there as the unbatched path's does
         end = playing & (nxt["done"].reshape(n) | (steps >= max_steps))
         if bool(end.any()):
             total_return += float(ret[end].sum())
