@@ -80,7 +80,9 @@ def evaluate_policy(env: EnvBase, policy: Callable, episodes: int, max_steps: in
         ['eval_return', 'eval_success']
     """
     etype = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
-    with torch.random.fork_rng(devices=[]), set_exploration_type(etype):
+    device = env.device
+    cuda = [device.index or 0] if device is not None and device.type == "cuda" else []
+    with torch.random.fork_rng(devices=cuda), set_exploration_type(etype):
         if env.batch_size:
             return _evaluate_batched(env, policy, episodes, max_steps)
         return evaluate_episodes(lambda: env.rollout(max_steps, policy, break_when_any_done=True), episodes)
