@@ -18,6 +18,7 @@ import time
 
 import torch
 
+from vacerl_rl.agents.ppo import EVAL_SEED_OFFSET
 from vacerl_rl.algos.ppo import make_ppo_models
 from vacerl_rl.envs import TASKS, make_env
 from vacerl_rl.evaluation import evaluate_policy
@@ -29,7 +30,7 @@ def one(task: str, num_envs: int, episodes: int) -> tuple[float, dict[str, float
     """(seconds, result) of one evaluation of the seed-0 actor on ``num_envs`` envs."""
     torch.manual_seed(0)
     spec = TASKS[task]
-    env = make_env(task, seed=1_000_003, num_envs=num_envs)
+    env = make_env(task, seed=EVAL_SEED_OFFSET, num_envs=num_envs)  # seed 0's evaluation envs
     actor, _ = make_ppo_models(make_env(task, seed=0), spec.obs_kind_for(), 64)
     t0 = time.perf_counter()
     result = evaluate_policy(env, actor, episodes, spec.max_steps)

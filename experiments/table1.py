@@ -287,7 +287,7 @@ def _unfinished_lines(runs: list, methods: list[str]) -> list[str]:
     for r in todo:
         metrics = _rows(r.path / "metrics.csv")
         last = metrics[-1] if metrics else {}
-        budget = OmegaConf.load(r.path / ".hydra" / "config.yaml").get("frames")
+        budget = r.config.get("frames")
         reached = f"{int(last['frames']):,}" if last else "0"
         evals = [row for row in metrics if row.get("eval_return") not in (None, "")]
         if evals:

@@ -3,6 +3,7 @@
 import torch
 from tensordict import TensorDictBase
 
+from vacerl_rl.agents.ppo import EVAL_SEED_OFFSET
 from vacerl_rl.algos.ppo import make_ppo_models
 from vacerl_rl.envs import TASKS, make_env
 from vacerl_rl.evaluation import evaluate_policy
@@ -27,14 +28,14 @@ class Scripted:
         return td
 
 
-def _one_hot_env(num_envs):
-    return make_env("FL-4x4", seed=1_000_003, num_envs=num_envs)
+def _eval_env(num_envs):
+    return make_env("FL-4x4", seed=EVAL_SEED_OFFSET, num_envs=num_envs)
 
 
 def test_a_solving_policy_scores_one_on_every_env_and_episode():
     policy = Scripted([DOWN, DOWN, RIGHT, RIGHT, DOWN, RIGHT])  # (0,0) → (3,3) round the holes
     for num_envs in (1, 3):
-        r = evaluate_policy(_one_hot_env(num_envs), policy, episodes=7, max_steps=TASKS["FL-4x4"].max_steps)
+        r = evaluate_policy(_eval_env(num_envs), policy, episodes=7, max_steps=TASKS["FL-4x4"].max_steps)
         assert r == {"eval_return": 1.0, "eval_success": 1.0}
 
 
@@ -42,7 +43,7 @@ def test_each_env_plays_its_quota_of_whole_episodes_and_no_more():
     limit = TASKS["FL-4x4"].max_steps
     for episodes, batches in ((7, 3), (6, 2), (2, 1)):  # 3 envs: quotas (3, 2, 2), (2, 2, 2), (1, 1, 0)
         policy = Scripted([LEFT])  # against the wall: every episode runs to the time limit
-        r = evaluate_policy(_one_hot_env(3), policy, episodes=episodes, max_steps=limit)
+        r = evaluate_policy(_eval_env(3), policy, episodes=episodes, max_steps=limit)
         assert r == {"eval_return": 0.0, "eval_success": 0.0}
         assert policy.calls == batches * limit
 

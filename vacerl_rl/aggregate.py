@@ -124,6 +124,8 @@ class Run:
     summary: dict = field(default_factory=dict)  # summary.json as written (empty when there is none)
     #: final eval return by evaluation (``greedy``, ``stochastic``), those the run has
     returns: dict[str, float] = field(default_factory=dict)
+    #: its ``.hydra/config.yaml``
+    config: DictConfig | None = None
 
 
 def _read_run(path: Path) -> Run:
@@ -147,7 +149,7 @@ def _read_run(path: Path) -> Run:
         if not returns:  # a run from before both were logged: the configured one
             greedy = cfg.get("eval", {}).get("deterministic", False) or cfg.get("algo", {}).get("name") in GREEDY_ALGOS
             returns = {"greedy" if greedy else "stochastic": value}
-    return Run(path, row_label(cfg), method_label(cfg), int(cfg.seed), status, value, curve, s, returns)
+    return Run(path, row_label(cfg), method_label(cfg), int(cfg.seed), status, value, curve, s, returns, cfg)
 
 
 _ABSENT = object()
@@ -168,8 +170,7 @@ def collect(dirs: list[Path], split: tuple[str, ...] = ()) -> list[Run]:
                 continue
             run = _read_run(cfg.parent.parent)
             if split:
-                conf = OmegaConf.load(cfg)
-                values = {key: OmegaConf.select(conf, key, default=_ABSENT) for key in split}
+                values = {key: OmegaConf.select(run.config, key, default=_ABSENT) for key in split}
                 for key, v in values.items():
                     seen.setdefault(key, False)
                     seen[key] |= v is not _ABSENT
