@@ -166,10 +166,13 @@ def _anchor_cells(path: Path, kind: str, reps: int) -> dict[str, object]:
 def current(args) -> None:
     """Writes ``table1_current.md`` and ``.csv`` from run directories: every row and column they hold,
     both evaluations, the paper's row and SB3's PPO (``sb3_anchor.csv``) beside them."""
-    from vacerl_rl.aggregate import EVAL_TITLES, EVALS, _poi_label, _tally, cells, collect, improvements
+    from vacerl_rl.aggregate import EVAL_TITLES, EVALS, _poi_label, _tally, cells, collect, improvements, score_title
     from vacerl_rl.stats import MIN_SEEDS
 
-    all_runs = collect(args.dirs)
+    try:
+        all_runs = collect(args.dirs, score=args.score)
+    except ValueError as e:
+        raise SystemExit(f"--score: {e}") from None
     runs = [r for r in all_runs if r.status == "finished"]
     if not runs:
         raise SystemExit(f"no finished run below {', '.join(map(str, args.dirs))}")
@@ -194,8 +197,9 @@ def current(args) -> None:
                     "unrecorded")
 
     cmd = ("python experiments/table1.py current " + " ".join(map(str, args.dirs))
-           + "".join(f" --commit-of {item}" for item in args.commit_of))
-    md = ["# Table 1 at the current defaults: final evaluation return ×100, IQM [95% CI] · mean ± std (seeds)", "",
+           + "".join(f" --commit-of {item}" for item in args.commit_of)
+           + ("" if args.score == "final" else f" --score {args.score} --out {args.out}"))
+    md = [f"# Table 1 at the current defaults: {score_title(args.score)} ×100, IQM [95% CI] · mean ± std (seeds)", "",
           f"Command: `{cmd}` (generated from the run directories; nothing gathered by hand)",
           f"Commit: {head_commit()} (the generator); the runs' code: {_tally(commit(r) for r in runs)}; their CPU "
           "capability (docs/design.md, \"The outer loop\"): "
@@ -387,6 +391,8 @@ def main() -> None:
     cu.add_argument("--sb3", type=Path, default=REPO / "experiments" / "results" / "sb3_anchor.csv",
                     help="sb3_anchor.py's CSV (SB3's PPO rows)")
     cu.add_argument("--reps", type=int, default=2000, help="bootstrap replications of every interval")
+    cu.add_argument("--score", default="final", help="a run's number: final, mean (of its evaluations) or lastN "
+                    "(of its last N; vacerl-aggregate --score)")
     cu.add_argument("--commit-of", nargs="+", default=[], metavar="DIR=COMMIT",
                     help="the commit of the runs below DIR whose summary.json records none (made before it did)")
     args = p.parse_args()

@@ -197,3 +197,39 @@ def test_split_names_a_column_per_value_of_a_swept_key(tmp_path, capsys):
         main([str(tmp_path), "--out", str(tmp_path / "agg"), "--split", "causal.N"])
     assert "split key 'causal.N': no run's .hydra/config.yaml has it" in capsys.readouterr().err
     assert not (tmp_path / "agg.md").exists()  # nothing written
+
+
+def _evaluated(root, name, method, seed, greedy, sampled):
+    """A finished run whose metrics.csv holds one evaluation per pair of ``greedy`` and ``sampled``."""
+    d = root / name
+    (d / ".hydra").mkdir(parents=True)
+    cfg = {"task": {"id": "MG-1", "noisy_tv": False}, "algo": {"n_steps": 128, "num_envs": 16},
+           "exploration": {"name": method}, "seed": seed}
+    OmegaConf.save(OmegaConf.create(cfg), d / ".hydra" / "config.yaml")
+    lines = ["frames,eval_return,eval_return_greedy,eval_return_stochastic"]
+    lines += [f"{1000 * (i + 1)},{s},{g},{s}" for i, (g, s) in enumerate(zip(greedy, sampled))]
+    (d / "metrics.csv").write_text("\n".join(lines) + "\n")
+    (d / "summary.json").write_text(json.dumps({"eval_return": sampled[-1], "eval_return_greedy": greedy[-1],
+                                                "eval_return_stochastic": sampled[-1], "frames": 1000 * len(greedy)}))
+
+
+@pytest.mark.parametrize("score, greedy, sampled", [
+    ("final", 0.8, 1.0), ("mean", (1.0 + 0.0 + 0.5 + 0.8) / 4, (1.0 + 0.6 + 1.0 + 1.0) / 4),
+    ("last2", (0.5 + 0.8) / 2, 1.0), ("last9", (1.0 + 0.0 + 0.5 + 0.8) / 4, 0.9)])
+def test_score_averages_the_runs_last_evaluations(tmp_path, score, greedy, sampled):
+    _evaluated(tmp_path, "r", "none", 0, [1.0, 0.0, 0.5, 0.8], [1.0, 0.6, 1.0, 1.0])
+    (run,) = collect([tmp_path], score=score)
+    assert run.returns == pytest.approx({"greedy": greedy, "stochastic": sampled})
+    assert main([str(tmp_path), "--out", str(tmp_path / "agg"), "--score", score]) == 0
+    md = (tmp_path / "agg.md").read_text()
+    assert ("Final evaluation return" if score == "final" else "Mean evaluation return") in md.splitlines()[0]
+    assert (f"--score {score}" in md) is (score != "final")
+
+
+@pytest.mark.parametrize("bad", ["last0", "best", "last", "mean3"])
+def test_an_unknown_score_is_one_line_and_writes_nothing(tmp_path, capsys, bad):
+    _evaluated(tmp_path, "r", "none", 0, [1.0], [1.0])
+    with pytest.raises(SystemExit):
+        main([str(tmp_path), "--out", str(tmp_path / "agg"), "--score", bad])
+    assert f"score {bad!r}: expected final, mean or lastN with N >= 1 (e.g. last3)" in capsys.readouterr().err
+    assert not list(tmp_path.glob("agg*"))

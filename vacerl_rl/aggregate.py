@@ -15,6 +15,11 @@ row in bold; then the probability that VACERL improves on each other method, wit
 that every method ran (each row cut to the fewest seeds any method has there). Unfinished and failed
 runs are named, and with ``--expected-seeds`` so are the missing ones.
 
+``--score`` picks a run's number: ``final`` (default, the last evaluation, as Table 1 reports),
+``mean`` (the mean of every evaluation the run logged: the normalised area under its learning curve)
+or ``lastN`` (the mean of its last N evaluations: the final performance with less of one
+evaluation's swing, e.g. ``last3``).
+
 Writes ``<out>.md``; ``<out>.csv`` (one line per evaluation, row and method: ``n``, ``mean``, ``std``, ``iqm``,
 ``iqm_low``, ``iqm_high`` and VACERL's ``poi``, ``poi_low``, ``poi_high`` over that method, as numbers
 in [0, 1]); ``<out>_curves.png`` (eval return against frames, mean and min-max band over finished
@@ -42,8 +47,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from vacerl_rl.stats import DEFAULT_REPS, MIN_SEEDS, Estimate, improvement, iqm_interval, performance_profiles
 
-__all__ = ["Run", "Cell", "collect", "method_label", "row_label", "cells", "improvements", "overall", "table",
-           "write", "main"]
+__all__ = ["Run", "Cell", "collect", "parse_score", "score_title", "method_label", "row_label", "cells",
+           "improvements", "overall", "table", "write", "main"]
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +64,8 @@ EVAL_TITLES = {"greedy": "greedy evaluation (the policy's mode; the paper's scal
                "stochastic": "sampled evaluation (actions drawn from the policy)"}
 #: agents that always evaluate without noise
 GREEDY_ALGOS = ("hac", "ddpg_her")
+#: how each ``--score`` but ``lastN`` reads in a title
+SCORE_TITLES = {"final": "final evaluation return", "mean": "mean evaluation return over each run's evaluations"}
 TITLES = {"none": "PPO", "count": "Count", "rnd": "RND", "attention": "ATTENTION", "cai": "CAI", "vacerl": "VACERL"}
 
 
@@ -128,13 +135,54 @@ class Run:
     config: DictConfig | None = None
 
 
-def _read_run(path: Path) -> Run:
+def parse_score(score: str) -> int | None:
+    """How many final evaluations a ``--score`` averages: ``final`` 1, ``lastN`` N, ``mean`` ``None``
+    (all of them); anything else is refused with one line naming the valid values.
+
+    Examples:
+        >>> parse_score("final"), parse_score("last3"), parse_score("mean")
+        (1, 3, None)
+    """
+    if score == "final":
+        return 1
+    if score == "mean":
+        return None
+    m = re.fullmatch(r"last([1-9][0-9]*)", score)
+    if m is None:
+        raise ValueError(f"score {score!r}: expected final, mean or lastN with N >= 1 (e.g. last3)")
+    return int(m.group(1))
+
+
+def score_title(score: str) -> str:
+    """The score's name in a table's title (``final evaluation return``, ...)."""
+    n = parse_score(score)
+    return SCORE_TITLES.get(score) or f"mean evaluation return over each run's last {n} evaluations"
+
+
+def _evaluations(rows: list[dict], greedy_cfg: bool) -> dict[str, list[float]]:
+    """Every evaluation a run logged, by kind (a run from before both were logged: the configured one)."""
+    out: dict[str, list[float]] = {}
+    for r in rows:
+        if r.get("eval_return") in (None, ""):
+            continue
+        both = {k: r.get(f"eval_return_{k}") for k in EVALS}
+        if any(v not in (None, "") for v in both.values()):
+            for k, v in both.items():
+                if v not in (None, ""):
+                    out.setdefault(k, []).append(float(v))
+        else:
+            out.setdefault("greedy" if greedy_cfg else "stochastic", []).append(float(r["eval_return"]))
+    return out
+
+
+def _read_run(path: Path, score: str = "final") -> Run:
     cfg = OmegaConf.load(path / ".hydra" / "config.yaml")
     metrics = path / "metrics.csv"
-    curve = []
+    rows = []
     if metrics.exists():
         with open(metrics) as f:
-            curve = [(int(r["frames"]), float(r["eval_return"])) for r in csv.DictReader(f)]
+            rows = list(csv.DictReader(f))
+    curve = [(int(r["frames"]), float(r["eval_return"])) for r in rows if r.get("eval_return") not in (None, "")]
     summary = path / "summary.json"
     s = json.loads(summary.read_text()) if summary.exists() else {}
     if s and not s.get("interrupted"):
@@ -144,23 +192,30 @@ def _read_run(path: Path) -> Run:
     else:
         status, value = "failed", None
     returns = {}
+    greedy = bool(cfg.get("eval", {}).get("deterministic", False)) or cfg.get("algo", {}).get("name") in GREEDY_ALGOS
     if status == "finished":
         returns = {k: float(s[f"eval_return_{k}"]) for k in EVALS if f"eval_return_{k}" in s}
         if not returns:  # a run from before both were logged: the configured one
-            greedy = cfg.get("eval", {}).get("deterministic", False) or cfg.get("algo", {}).get("name") in GREEDY_ALGOS
             returns = {"greedy" if greedy else "stochastic": value}
+        last = parse_score(score)
+        if last != 1:  # the summary's final evaluation is also the last line of metrics.csv
+            evals = _evaluations(rows, greedy)
+            returns = {k: float(np.mean(evals[k][-last:] if last else evals[k])) if evals.get(k) else v
+                       for k, v in returns.items()}
     return Run(path, row_label(cfg), method_label(cfg), int(cfg.seed), status, value, curve, s, returns, cfg)
 
 
 _ABSENT = object()
 
 
-def collect(dirs: list[Path], split: tuple[str, ...] = ()) -> list[Run]:
+def collect(dirs: list[Path], split: tuple[str, ...] = (), score: str = "final") -> list[Run]:
     """Every run below ``dirs`` (a directory with ``.hydra/config.yaml``, resumes' records excluded).
 
     ``split``: config keys (``causal.M``) whose values name the column too (``vacerl M=70``), for a sweep
-    over a setting the method label does not show.
+    over a setting the method label does not show. ``score``: each finished run's number
+    (:func:`parse_score`: ``final``, ``mean`` or ``lastN``).
     """
+    parse_score(score)
     runs, seen = [], {}
     for d in dirs:
         if not Path(d).is_dir():
@@ -168,7 +223,7 @@ def collect(dirs: list[Path], split: tuple[str, ...] = ()) -> list[Run]:
         for cfg in sorted(Path(d).rglob(".hydra/config.yaml")):
             if cfg.parent.parent.name == ".hydra":  # .hydra/resume/config.yaml of a resumed run
                 continue
-            run = _read_run(cfg.parent.parent)
+            run = _read_run(cfg.parent.parent, score)
             if split:
                 values = {key: OmegaConf.select(run.config, key, default=_ABSENT) for key in split}
                 for key, v in values.items():
@@ -349,7 +404,8 @@ def _curves_figure(runs: list[Run]):
     return fig
 
 
-def _section(runs: list[Run], kind: str, reps: int) -> tuple[list[str], list[list], dict[str, np.ndarray], list[str]]:
+def _section(runs: list[Run], kind: str, reps: int,
+             score: str = "final") -> tuple[list[str], list[list], dict[str, np.ndarray], list[str]]:
     """The Markdown of one evaluation's tables, its CSV lines and its scores over rows."""
     stats, pois = cells(runs, reps, kind), improvements(runs, reps, kind)
     methods, rows = _table(runs, stats)
@@ -360,7 +416,7 @@ def _section(runs: list[Run], kind: str, reps: int) -> tuple[list[str], list[lis
             if m != REFERENCE and REFERENCE in over:
                 pois[(ALL_ROWS, m)] = improvement(over[REFERENCE], a, reps=reps)
     header = ["row", *[TITLES.get(m, m) for m in methods]]
-    md = [f"## Final eval return ×100, {EVAL_TITLES[kind]}", "",
+    md = [f"## {score_title(score).capitalize()} ×100, {EVAL_TITLES[kind]}", "",
           "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += [f"| {row} | " + " | ".join(cells_) + " |" for row, cells_ in rows]
     if len(over_rows) > 1:
@@ -398,14 +454,14 @@ def _code_line(runs: list[Run]) -> str:
 
 
 def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, command: str = "",
-          reps: int = DEFAULT_REPS) -> list[str]:
+          reps: int = DEFAULT_REPS, score: str = "final") -> list[str]:
     """Writes ``out.md``, ``out.csv``, ``out_curves.png`` and ``out_profiles.png``; returns the
-    problems it names."""
+    problems it names. ``score``: the one :func:`collect` read the runs with (it names the tables)."""
     if not runs:
         raise ValueError("no run directory (with .hydra/config.yaml) below the given directories")
     problems = _problems(runs, expected_seeds)
     out.parent.mkdir(parents=True, exist_ok=True)
-    md = ["# Final evaluation return ×100: IQM [95% CI] · mean ± std (n seeds)", "",
+    md = [f"# {score_title(score).capitalize()} ×100: IQM [95% CI] · mean ± std (n seeds)", "",
           f"Command: `{command}`" if command else "", _code_line(runs), "",
           f"Finished seeds only; the interquartile mean with its stratified-bootstrap interval ({reps} replications, "
           "rliable), the best IQM of a row in bold. A probability of improvement is \"better\" where its "
@@ -415,7 +471,7 @@ def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, c
     lines, profiles = [], None
     for kind in EVALS:
         if any(kind in r.returns for r in runs):
-            sec, sec_lines, over, over_rows = _section(runs, kind, reps)
+            sec, sec_lines, over, over_rows = _section(runs, kind, reps, score)
             md += sec
             lines += sec_lines
             if over and profiles is None:
@@ -446,17 +502,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reps", type=int, default=DEFAULT_REPS, help="bootstrap replications of every interval")
     p.add_argument("--split", nargs="+", default=[], metavar="KEY",
                    help="config keys whose values name the column too (causal.M: a column per M of a sweep)")
+    p.add_argument("--score", default="final",
+                   help="a run's number: final (its last evaluation), mean (of all its evaluations) or lastN "
+                        "(of its last N, e.g. last3)")
     args = p.parse_args(argv)
     if args.reps < 1:
         p.error(f"--reps must be >= 1, got {args.reps}")
+    try:
+        parse_score(args.score)
+    except ValueError as e:
+        p.error(str(e))
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     out = args.out if args.out is not None else args.dirs[0].parent / f"{args.dirs[0].resolve().name}_aggregate"
     try:
-        runs = collect(args.dirs, tuple(args.split))
+        runs = collect(args.dirs, tuple(args.split), args.score)
     except ValueError as e:
         p.error(str(e))
-    command = "vacerl-aggregate " + " ".join(map(str, args.dirs)) + "".join(f" --split {k}" for k in args.split)
-    problems = write(runs, out, args.expected_seeds, command, args.reps)
+    command = ("vacerl-aggregate " + " ".join(map(str, args.dirs)) + "".join(f" --split {k}" for k in args.split)
+               + ("" if args.score == "final" else f" --score {args.score}"))
+    problems = write(runs, out, args.expected_seeds, command, args.reps, args.score)
     for line in problems:
         log.warning("%s", line)
     for d in args.dirs:
