@@ -52,6 +52,34 @@ def test_compiled_update_is_the_same_update_and_repeats_exactly():
     torch.testing.assert_close(compiled, eager, rtol=0, atol=1e-4)
 
 
+def _update_with(target_kl, td):
+    torch.manual_seed(0)
+    actor, critic = make_ppo_models(make_env("FL-4x4", seed=0), "vector")
+    up = PPOUpdater(actor, critic, PPOConfig(n_epochs=3, batch_size=32, target_kl=target_kl),
+                    generator=torch.Generator().manual_seed(0))
+    stats = up.update(td)
+    return stats, up.last_stopped_early, torch.cat([p.detach().reshape(-1) for p in up.loss.parameters()])
+
+
+def test_target_kl_stops_the_epochs_at_the_first_minibatch_past_it():
+    """SB3's rule: a minibatch whose approximate KL exceeds 1.5 * target_kl takes no step and ends the
+    update; the first minibatch (KL 0: the rollout's own policy) always steps; a bound never reached
+    changes nothing."""
+    env = make_env("FL-4x4", seed=0)
+    torch.manual_seed(0)
+    actor, _ = make_ppo_models(env, "vector")  # the updater's initial policy: its rollout's log-probs
+    with torch.no_grad():
+        td = env.rollout(128, actor, break_when_any_done=False)  # 4 minibatches an epoch
+    free, _, free_w = _update_with(None, td)
+    tiny, stopped, _ = _update_with(1e-6, td)
+    assert "minibatches" not in free and stopped and tiny["minibatches"] == 1.0
+    loose, stopped, loose_w = _update_with(1e9, td)
+    assert not stopped and loose["minibatches"] == 3 * 4.0
+    assert torch.equal(loose_w, free_w)  # the same update as without the bound
+    with pytest.raises(ValueError, match=r"algo.target_kl=0 is out of range; valid: a number > 0, or null"):
+        PPOConfig(target_kl=0)
+
+
 def test_compile_resolves_by_observation_and_run_length():
     from vacerl_rl.algos.ppo import COMPILE_MIN_FRAMES, resolve_compile
 

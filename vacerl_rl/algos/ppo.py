@@ -76,6 +76,9 @@ class PPOConfig:
         max_grad_norm: gradient clipping norm.
         normalize_advantage: normalise advantages per minibatch.
         hidden: width of the MLP layers.
+        target_kl: stop an update's epochs at the first minibatch whose approximate KL from the
+            rollout's policy (torchrl's ``kl_approx``) exceeds ``1.5 * target_kl``, before its step
+            (stable-baselines3's rule); ``None``: never (SB3's default, the paper's PPO).
         compile: ``torch.compile`` the loss and the clipped optimiser step (:class:`PPOUpdater`).
             ``None``: on for vector and grid observations in runs of at least
             :data:`COMPILE_MIN_FRAMES` frames, where it pays for its compile time; off for
@@ -97,6 +100,7 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     normalize_advantage: bool = True
     hidden: int = 64
+    target_kl: Optional[float] = None
     compile: Optional[bool] = None
 
     def __post_init__(self) -> None:
@@ -109,6 +113,8 @@ class PPOConfig:
         for k in ("ent_coef", "vf_coef"):
             check(f"algo.{k}", getattr(self, k), getattr(self, k) >= 0, "a number >= 0")
         check("algo.max_grad_norm", self.max_grad_norm, self.max_grad_norm > 0, "a number > 0")
+        check("algo.target_kl", self.target_kl, self.target_kl is None or self.target_kl > 0,
+              "a number > 0, or null (no early stop)")
 
 
 class ObsEncoder(nn.Module):
@@ -241,6 +247,8 @@ class PPOUpdater:
         # foreach: one kernel per op over all parameters; the same numbers as the per-tensor loop
         self.optimizer = torch.optim.Adam(self._params, lr=cfg.lr, eps=1e-5, foreach=True)
         self.generator = generator
+        #: whether the last :meth:`update` stopped at ``target_kl``
+        self.last_stopped_early = False
         self.compiled = bool(compile)
         # dynamic=False: a new shape (a last, shorter minibatch; another task in the same process)
         # compiles its own static graph rather than one with symbolic shapes
@@ -253,25 +261,36 @@ class PPOUpdater:
         self.optimizer.step()
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
-        """GAE once, then ``n_epochs`` of shuffled minibatch updates; returns the mean losses."""
+        """GAE once, then ``n_epochs`` of shuffled minibatch updates (fewer where ``target_kl`` stops
+        them); returns the mean losses (and ``minibatches``, the steps taken, with ``target_kl``)."""
         cfg = self.cfg
         with torch.no_grad():  # advantages once per rollout, as stable-baselines3 does
             data = self.advantage(batch).reshape(-1)
         n = data.shape[0]
         totals = torch.zeros(3)
         count = 0
+        stop_kl = None if cfg.target_kl is None else 1.5 * cfg.target_kl
+        self.last_stopped_early = False
         for _ in range(cfg.n_epochs):
             shuffled = data[torch.randperm(n, generator=self.generator)]
             for start in range(0, n, cfg.batch_size):
                 out = self._loss(shuffled[start:start + cfg.batch_size])
+                if stop_kl is not None and float(out["kl_approx"]) > stop_kl:
+                    self.last_stopped_early = True
+                    break
                 loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self._clip_and_step()
                 totals += torch.stack([out["loss_objective"], out["loss_critic"], out["loss_entropy"]]).detach()
                 count += 1
+            if self.last_stopped_early:
+                break
         totals = (totals / max(count, 1)).tolist()
-        return dict(zip(("loss_objective", "loss_critic", "loss_entropy"), totals))
+        stats = dict(zip(("loss_objective", "loss_critic", "loss_entropy"), totals))
+        if stop_kl is not None:  # how far the update went before the KL stopped it
+            stats["minibatches"] = float(count)
+        return stats
 
     def state_dict(self) -> dict:
         return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}

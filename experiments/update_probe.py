@@ -1,0 +1,138 @@
+"""What the next PPO updates of a run do to its policy: a run's checkpoint resumed, its next batches collected
+and each update measured, with PPO settings or the intrinsic reward's weight changed.
+
+    python experiments/update_probe.py outputs/<run>/checkpoint.pt --batches 3
+    python experiments/update_probe.py <run>/checkpoint.pt --intrinsic-scale 0 0.5 1 2 --set target_kl=0.02
+
+Rebuilds the run from its checkpoint in a temporary directory (removed afterwards; nothing of the run
+changes), collects the batch the run would collect next and applies the update the run would apply,
+once per variant (each from the checkpoint again): ``--intrinsic-scale K`` trains on the extrinsic
+reward plus K times the method's intrinsic reward (1: as the run did, 0: the extrinsic reward alone),
+``--set`` changes ``algo`` settings of the update (``target_kl=0.02``, ``n_epochs=4``). Per batch it
+prints the episodes and successes, the intrinsic reward, the KL divergence of the policy after the
+update from the one before on the batch's observations (mean and max) and the mean probability of
+each action before and after: how far one update moved the policy, and what moved it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import shutil
+import tempfile
+from pathlib import Path
+
+import torch
+import yaml
+from omegaconf import OmegaConf
+
+from vacerl_rl.algos.ppo import PPOConfig
+from vacerl_rl.evaluation import episode_successes
+from vacerl_rl.loop import CHECKPOINT, TrainLoop
+
+log = logging.getLogger("update_probe")
+
+
+def algo_settings(items: list[str]) -> dict:
+    """``FIELD=VALUE`` pairs (YAML values) of :class:`PPOConfig`; anything else refused in one line."""
+    fields = {f.name for f in dataclasses.fields(PPOConfig)} - {"name", "num_envs", "n_steps", "compile"}
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in fields:
+            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with FIELD a PPO setting of the update, one of "
+                             f"{', '.join(sorted(fields))}")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+@dataclasses.dataclass
+class UpdateEffect:
+    """One update's batch and what it did to the policy."""
+
+    frames: int
+    episodes: int
+    successes: int
+    intrinsic: float
+    kl_mean: float
+    kl_max: float
+    before: list[float]
+    after: list[float]
+    minibatches: float | None
+
+    def line(self, names: list[str]) -> str:
+        probs = ", ".join(f"{n} {b:.3f}→{a:.3f}" for n, b, a in zip(names, self.before, self.after))
+        steps = "" if self.minibatches is None else f"; {self.minibatches:.0f} minibatches"
+        return (f"batch to {self.frames:,} frames: {self.episodes} episodes ended, {self.successes} successes, "
+                f"intrinsic reward {self.intrinsic:.5f} a step; KL(before ‖ after) mean {self.kl_mean:.4f}, "
+                f"max {self.kl_max:.3f}{steps}; mean action probabilities {probs}")
+
+
+def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
+          algo: dict | None = None) -> tuple[list[UpdateEffect], list[str]]:
+    """The next ``batches`` updates of the run at ``checkpoint``: ``(effects, action names)``."""
+    if not checkpoint.is_file():
+        raise SystemExit(f"{checkpoint}: no such checkpoint file (a run directory's checkpoint.pt)")
+    state = torch.load(checkpoint, weights_only=False, map_location="cpu")
+    if state["cfg"]["algo"]["name"] != "ppo":
+        raise SystemExit(f"{checkpoint}: a run of algo={state['cfg']['algo']['name']}; the probe measures PPO updates")
+    effects = []
+    with tempfile.TemporaryDirectory() as tmp:
+        run_dir = Path(tmp) / "run"
+        run_dir.mkdir()
+        shutil.copy(checkpoint, run_dir / CHECKPOINT)
+        loop = TrainLoop(OmegaConf.create(state["cfg"]), run_dir, algo_label=state.get("algo_label"))
+        loop.load_checkpoint()
+        agent = loop.agent
+        if algo:
+            agent.updater.cfg = dataclasses.replace(agent.updater.cfg, **algo)
+        net = agent.actor.module[0].module
+        names = list(loop.agent.run_context().causal.action_names)
+        try:
+            for _ in range(batches):
+                batch = agent.collect()
+                key = ("next", "intrinsic_reward")
+                intrinsic = batch.get(key) if key in batch.keys(True) else None
+                if intrinsic is not None and intrinsic_scale != 1.0:
+                    batch["next", "reward"] = batch["next", "reward"] + (intrinsic_scale - 1.0) * intrinsic
+                obs = batch["observation"].reshape(-1, *agent.obs_shape)
+                with torch.no_grad():
+                    p0 = torch.softmax(net(obs), -1)
+                episodes, successes = int(batch["next", "done"].sum()), episode_successes(batch)
+                stats = loop._step(batch)
+                with torch.no_grad():
+                    p1 = torch.softmax(net(obs), -1)
+                kl = (p0 * (p0.clamp_min(1e-12).log() - p1.clamp_min(1e-12).log())).sum(-1)
+                effects.append(UpdateEffect(loop.frames, episodes, successes,
+                                            float(intrinsic.mean()) if intrinsic is not None else 0.0,
+                                            float(kl.mean()), float(kl.max()), p0.mean(0).tolist(), p1.mean(0).tolist(),
+                                            stats.get("minibatches")))
+        finally:
+            agent.shutdown()
+    return effects, names
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("checkpoint", type=Path)
+    p.add_argument("--batches", type=int, default=1, help="updates to measure after the checkpoint")
+    p.add_argument("--intrinsic-scale", type=float, nargs="+", default=[1.0],
+                   help="the intrinsic reward's weight in the update, one variant each (1: as the run trained)")
+    p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
+                   help="PPO settings of the update (YAML values: --set target_kl=0.02)")
+    args = p.parse_args(argv)
+    if args.batches < 1:
+        p.error(f"--batches must be >= 1, got {args.batches}")
+    algo = algo_settings(args.set)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    torch.set_num_threads(1)
+    for scale in args.intrinsic_scale:
+        effects, names = probe(args.checkpoint, args.batches, scale, algo)
+        log.info("intrinsic scale %g, settings %s:", scale, algo or "as the run's")
+        for e in effects:
+            log.info("  %s", e.line(names))
+
+
+if __name__ == "__main__":
+    main()
