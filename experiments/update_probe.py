@@ -8,7 +8,8 @@ Rebuilds the run from its checkpoint in a temporary directory (removed afterward
 changes), collects the batch the run would collect next and applies the update the run would apply,
 once per variant (each from the checkpoint again): ``--intrinsic-scale K`` trains on the extrinsic
 reward plus K times the method's intrinsic reward (1: as the run did, 0: the extrinsic reward alone),
-``--set`` changes ``algo`` settings of the update (``target_kl=0.02``, ``n_epochs=4``). Per batch it
+``--set`` changes ``algo`` settings of the update (``target_kl=0.02``, ``normalize_advantage=false``, ``lr=1e-4``:
+a new updater of those settings on the run's networks and Adam state). Per batch it
 prints the episodes and successes, the intrinsic reward, the KL divergence of the policy after the
 update from the one before on the batch's observations (mean and max) and the mean probability of
 each action before and after: how far one update moved the policy, and what moved it.
@@ -27,7 +28,7 @@ import torch
 import yaml
 from omegaconf import OmegaConf
 
-from vacerl_rl.algos.ppo import PPOConfig
+from vacerl_rl.algos.ppo import PPOConfig, PPOUpdater
 from vacerl_rl.evaluation import episode_successes
 from vacerl_rl.loop import CHECKPOINT, TrainLoop
 
@@ -36,7 +37,7 @@ log = logging.getLogger("update_probe")
 
 def algo_settings(items: list[str]) -> dict:
     """``FIELD=VALUE`` pairs (YAML values) of :class:`PPOConfig`; anything else refused in one line."""
-    fields = {f.name for f in dataclasses.fields(PPOConfig)} - {"name", "num_envs", "n_steps", "compile"}
+    fields = {f.name for f in dataclasses.fields(PPOConfig)} - {"name", "num_envs", "n_steps", "hidden", "compile"}
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -85,8 +86,13 @@ def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
         loop = TrainLoop(OmegaConf.create(state["cfg"]), run_dir, algo_label=state.get("algo_label"))
         loop.load_checkpoint()
         agent = loop.agent
-        if algo:
-            agent.updater.cfg = dataclasses.replace(agent.updater.cfg, **algo)
+        if algo:  # a new updater of the changed settings, on the run's networks and Adam state
+            old = agent.updater
+            cfg = dataclasses.replace(old.cfg, **algo)
+            agent.updater = PPOUpdater(agent.actor, agent.critic, cfg, generator=old.generator, compile=old.compiled)
+            agent.updater.optimizer.load_state_dict(old.optimizer.state_dict())
+            for group in agent.updater.optimizer.param_groups:
+                group["lr"] = cfg.lr
         net = agent.actor.module[0].module
         names = list(loop.agent.run_context().causal.action_names)
         try:

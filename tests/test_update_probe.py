@@ -27,6 +27,8 @@ def test_the_next_update_is_measured_per_variant_and_the_run_stays_as_it_was(tmp
     (bounded,), _ = update_probe.probe(ckpt, 1, algo={"target_kl": 1e-6})
     assert bounded.before == as_run.before and bounded.minibatches < 2 * 4  # stopped before its 2 epochs of 4
     assert bounded.kl_mean < as_run.kl_mean
+    (slow,), _ = update_probe.probe(ckpt, 1, algo={"lr": 1e-6, "normalize_advantage": False})
+    assert slow.kl_mean < as_run.kl_mean / 10  # settings the updater reads when it is built take effect too
     assert _digest(tmp_path / "run") == before  # no file of the run changed, none was added
     with pytest.raises(SystemExit, match="no such checkpoint file"):
         update_probe.probe(tmp_path / "nowhere.pt")
