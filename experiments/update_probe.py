@@ -3,6 +3,7 @@ and each update measured, with PPO settings or the intrinsic reward's weight cha
 
     python experiments/update_probe.py outputs/<run>/checkpoint.pt --batches 3
     python experiments/update_probe.py <run>/checkpoint.pt --intrinsic-scale 0 0.5 1 2 --set target_kl=0.02
+    python experiments/update_probe.py <run>/checkpoint.pt --orders 20 --intrinsic-scale 1 0
 
 Rebuilds the run from its checkpoint in a temporary directory (removed afterwards; nothing of the run
 changes), collects the batch the run would collect next and applies the update the run would apply,
@@ -12,12 +13,16 @@ reward plus K times the method's intrinsic reward (1: as the run did, 0: the ext
 a new updater of those settings on the run's networks and Adam state). Per batch it
 prints the episodes and successes, the intrinsic reward, the KL divergence of the policy after the
 update from the one before on the batch's observations (mean and max) and the mean probability of
-each action before and after: how far one update moved the policy, and what moved it.
+each action before and after: how far one update moved the policy, and what moved it. With ``--orders K``
+the next update is repeated K times on the next batch, each with another minibatch order: how often such an
+update moves the policy far.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import copy
 import dataclasses
 import logging
 import shutil
@@ -70,15 +75,15 @@ class UpdateEffect:
                 f"max {self.kl_max:.3f}{steps}; mean action probabilities {probs}")
 
 
-def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
-          algo: dict | None = None) -> tuple[list[UpdateEffect], list[str]]:
-    """The next ``batches`` updates of the run at ``checkpoint``: ``(effects, action names)``."""
+@contextlib.contextmanager
+def _restored(checkpoint: Path, algo: dict | None):
+    """The run at ``checkpoint`` rebuilt in a temporary directory: ``(loop, agent)``, the updater of
+    ``algo``'s settings where given (a new one on the run's networks and Adam state)."""
     if not checkpoint.is_file():
         raise SystemExit(f"{checkpoint}: no such checkpoint file (a run directory's checkpoint.pt)")
     state = torch.load(checkpoint, weights_only=False, map_location="cpu")
     if state["cfg"]["algo"]["name"] != "ppo":
         raise SystemExit(f"{checkpoint}: a run of algo={state['cfg']['algo']['name']}; the probe measures PPO updates")
-    effects = []
     with tempfile.TemporaryDirectory() as tmp:
         run_dir = Path(tmp) / "run"
         run_dir.mkdir()
@@ -86,37 +91,83 @@ def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
         loop = TrainLoop(OmegaConf.create(state["cfg"]), run_dir, algo_label=state.get("algo_label"))
         loop.load_checkpoint()
         agent = loop.agent
-        if algo:  # a new updater of the changed settings, on the run's networks and Adam state
+        if algo:
             old = agent.updater
             cfg = dataclasses.replace(old.cfg, **algo)
             agent.updater = PPOUpdater(agent.actor, agent.critic, cfg, generator=old.generator, compile=old.compiled)
             agent.updater.optimizer.load_state_dict(old.optimizer.state_dict())
             for group in agent.updater.optimizer.param_groups:
                 group["lr"] = cfg.lr
-        net = agent.actor.module[0].module
-        names = list(loop.agent.run_context().causal.action_names)
         try:
-            for _ in range(batches):
-                batch = agent.collect()
-                key = ("next", "intrinsic_reward")
-                intrinsic = batch.get(key) if key in batch.keys(True) else None
-                if intrinsic is not None and intrinsic_scale != 1.0:
-                    batch["next", "reward"] = batch["next", "reward"] + (intrinsic_scale - 1.0) * intrinsic
-                obs = batch["observation"].reshape(-1, *agent.obs_shape)
-                with torch.no_grad():
-                    p0 = torch.softmax(net(obs), -1)
-                episodes, successes = int(batch["next", "done"].sum()), episode_successes(batch)
-                stats = loop._step(batch)
-                with torch.no_grad():
-                    p1 = torch.softmax(net(obs), -1)
-                kl = (p0 * (p0.clamp_min(1e-12).log() - p1.clamp_min(1e-12).log())).sum(-1)
-                effects.append(UpdateEffect(loop.frames, episodes, successes,
-                                            float(intrinsic.mean()) if intrinsic is not None else 0.0,
-                                            float(kl.mean()), float(kl.max()), p0.mean(0).tolist(), p1.mean(0).tolist(),
-                                            stats.get("minibatches")))
+            yield loop, agent
         finally:
             agent.shutdown()
+
+
+def _reweighted(batch, intrinsic_scale: float):
+    """``batch`` trained on the extrinsic reward plus ``intrinsic_scale`` times the intrinsic one; its
+    intrinsic reward (``None`` for a method without one)."""
+    key = ("next", "intrinsic_reward")
+    intrinsic = batch.get(key) if key in batch.keys(True) else None
+    if intrinsic is not None and intrinsic_scale != 1.0:
+        batch["next", "reward"] = batch["next", "reward"] + (intrinsic_scale - 1.0) * intrinsic
+    return batch, intrinsic
+
+
+def _kl(p0: torch.Tensor, p1: torch.Tensor) -> torch.Tensor:
+    return (p0 * (p0.clamp_min(1e-12).log() - p1.clamp_min(1e-12).log())).sum(-1)
+
+
+def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
+          algo: dict | None = None) -> tuple[list[UpdateEffect], list[str]]:
+    """The next ``batches`` updates of the run at ``checkpoint``: ``(effects, action names)``."""
+    effects = []
+    with _restored(checkpoint, algo) as (loop, agent):
+        net = agent.actor.module[0].module
+        names = list(agent.run_context().causal.action_names)
+        for _ in range(batches):
+            batch, intrinsic = _reweighted(agent.collect(), intrinsic_scale)
+            obs = batch["observation"].reshape(-1, *agent.obs_shape)
+            with torch.no_grad():
+                p0 = torch.softmax(net(obs), -1)
+            episodes, successes = int(batch["next", "done"].sum()), episode_successes(batch)
+            stats = loop._step(batch)
+            with torch.no_grad():
+                p1 = torch.softmax(net(obs), -1)
+            kl = _kl(p0, p1)
+            effects.append(UpdateEffect(loop.frames, episodes, successes,
+                                        float(intrinsic.mean()) if intrinsic is not None else 0.0,
+                                        float(kl.mean()), float(kl.max()), p0.mean(0).tolist(), p1.mean(0).tolist(),
+                                        stats.get("minibatches")))
     return effects, names
+
+
+def shuffles(checkpoint: Path, orders: int, intrinsic_scales: list[float],
+             algo: dict | None = None) -> dict[float, list[float]]:
+    """The run's next update repeated on its next batch with ``orders`` other minibatch orders (the
+    shuffle's generator seeded ``0 .. orders - 1``), each from the checkpoint's networks and Adam state,
+    per intrinsic reward weight: ``{scale: [KL(before ‖ after) mean, one per order]}``. How likely an
+    update of that batch is to move the policy far, rather than what one draw of it did."""
+    out = {}
+    with _restored(checkpoint, algo) as (_, agent):
+        net = agent.actor.module[0].module
+        batch = agent.collect()
+        obs = batch["observation"].reshape(-1, *agent.obs_shape)
+        nets = copy.deepcopy((agent.actor.state_dict(), agent.critic.state_dict()))
+        adam = copy.deepcopy(agent.updater.optimizer.state_dict())
+        with torch.no_grad():
+            p0 = torch.softmax(net(obs), -1)
+        for scale in intrinsic_scales:
+            out[scale] = []
+            for order in range(orders):
+                agent.actor.load_state_dict(nets[0])
+                agent.critic.load_state_dict(nets[1])
+                agent.updater.optimizer.load_state_dict(adam)
+                agent.updater.generator = torch.Generator().manual_seed(order)
+                agent.updater.update(_reweighted(batch.clone(), scale)[0])
+                with torch.no_grad():
+                    out[scale].append(float(_kl(p0, torch.softmax(net(obs), -1)).mean()))
+    return out
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -127,12 +178,23 @@ def main(argv: list[str] | None = None) -> None:
                    help="the intrinsic reward's weight in the update, one variant each (1: as the run trained)")
     p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
                    help="PPO settings of the update (YAML values: --set target_kl=0.02)")
+    p.add_argument("--orders", type=int, default=0,
+                   help="repeat the next update with this many other minibatch orders and print each one's KL")
     args = p.parse_args(argv)
     if args.batches < 1:
         p.error(f"--batches must be >= 1, got {args.batches}")
+    if args.orders < 0:
+        p.error(f"--orders must be >= 0, got {args.orders}")
     algo = algo_settings(args.set)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
+    if args.orders:
+        for scale, kls in shuffles(args.checkpoint, args.orders, args.intrinsic_scale, algo).items():
+            kls = sorted(kls)
+            log.info("intrinsic scale %g, settings %s, %d minibatch orders: KL mean per order %s; median %.3f, "
+                     "above 0.5 in %d", scale, algo or "as the run's", len(kls), " ".join(f"{k:.3f}" for k in kls),
+                     kls[len(kls) // 2], sum(k > 0.5 for k in kls))
+        return
     for scale in args.intrinsic_scale:
         effects, names = probe(args.checkpoint, args.batches, scale, algo)
         log.info("intrinsic scale %g, settings %s:", scale, algo or "as the run's")

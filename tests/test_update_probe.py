@@ -29,6 +29,10 @@ def test_the_next_update_is_measured_per_variant_and_the_run_stays_as_it_was(tmp
     assert bounded.kl_mean < as_run.kl_mean
     (slow,), _ = update_probe.probe(ckpt, 1, algo={"lr": 1e-6, "normalize_advantage": False})
     assert slow.kl_mean < as_run.kl_mean / 10  # settings the updater reads when it is built take effect too
+    kls = update_probe.shuffles(ckpt, 2, [1.0, 0.0])
+    assert sorted(kls) == [0.0, 1.0] and all(len(v) == 2 and min(v) > 0 for v in kls.values())
+    assert kls[1.0][0] != kls[1.0][1]  # another minibatch order, another update
+    assert update_probe.shuffles(ckpt, 2, [1.0, 0.0]) == kls  # each order from the checkpoint's state again
     assert _digest(tmp_path / "run") == before  # no file of the run changed, none was added
     with pytest.raises(SystemExit, match="no such checkpoint file"):
         update_probe.probe(tmp_path / "nowhere.pt")
