@@ -9,13 +9,13 @@ Rebuilds the run from its checkpoint in a temporary directory (removed afterward
 changes), collects the batch the run would collect next and applies the update the run would apply,
 once per variant (each from the checkpoint again): ``--intrinsic-scale K`` trains on the extrinsic
 reward plus K times the method's intrinsic reward (1: as the run did, 0: the extrinsic reward alone),
-``--set`` changes ``algo`` settings of the update (``target_kl=0.02``, ``normalize_advantage=false``, ``lr=1e-4``:
-a new updater of those settings on the run's networks and Adam state). Per batch it
-prints the episodes and successes, the intrinsic reward, the KL divergence of the policy after the
-update from the one before on the batch's observations (mean and max) and the mean probability of
-each action before and after: how far one update moved the policy, and what moved it. With ``--orders K``
-the next update is repeated K times on the next batch, each with another minibatch order: how often such an
-update moves the policy far.
+``--set`` changes ``algo`` settings of the update (``target_kl=0.02``, ``normalize_advantage=false``,
+``lr=1e-4``: a new updater of those settings on the run's networks and Adam state). Per batch it prints the
+episodes and successes, the intrinsic reward, the advantages' std and the policy's entropy on the batch, the
+KL divergence of the policy after the update from the one before on the batch's observations (mean and max)
+and the mean probability of each action before and after: how far one update moved the policy, and what
+moved it. With ``--orders K`` the next update is repeated K times on the next batch, each with another
+minibatch order: how often such an update moves the policy far.
 """
 
 from __future__ import annotations
@@ -61,6 +61,8 @@ class UpdateEffect:
     episodes: int
     successes: int
     intrinsic: float
+    advantage_std: float
+    entropy: float
     kl_mean: float
     kl_max: float
     before: list[float]
@@ -71,7 +73,8 @@ class UpdateEffect:
         probs = ", ".join(f"{n} {b:.3f}→{a:.3f}" for n, b, a in zip(names, self.before, self.after))
         steps = "" if self.minibatches is None else f"; {self.minibatches:.0f} minibatches"
         return (f"batch to {self.frames:,} frames: {self.episodes} episodes ended, {self.successes} successes, "
-                f"intrinsic reward {self.intrinsic:.5f} a step; KL(before ‖ after) mean {self.kl_mean:.4f}, "
+                f"intrinsic reward {self.intrinsic:.5f} a step; advantage std {self.advantage_std:.4f}, policy entropy "
+                f"{self.entropy:.3f}; KL(before ‖ after) mean {self.kl_mean:.4f}, "
                 f"max {self.kl_max:.3f}{steps}; mean action probabilities {probs}")
 
 
@@ -130,6 +133,7 @@ def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
             obs = batch["observation"].reshape(-1, *agent.obs_shape)
             with torch.no_grad():
                 p0 = torch.softmax(net(obs), -1)
+                advantage = agent.updater.advantage(batch.clone())["advantage"]
             episodes, successes = int(batch["next", "done"].sum()), episode_successes(batch)
             stats = loop._step(batch)
             with torch.no_grad():
@@ -137,6 +141,7 @@ def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
             kl = _kl(p0, p1)
             effects.append(UpdateEffect(loop.frames, episodes, successes,
                                         float(intrinsic.mean()) if intrinsic is not None else 0.0,
+                                        float(advantage.std()), float(-(p0 * p0.clamp_min(1e-12).log()).sum(-1).mean()),
                                         float(kl.mean()), float(kl.max()), p0.mean(0).tolist(), p1.mean(0).tolist(),
                                         stats.get("minibatches")))
     return effects, names
