@@ -25,6 +25,7 @@ import argparse
 import csv
 import json
 import logging
+import re
 import statistics
 import subprocess
 import sys
@@ -182,7 +183,7 @@ def current(args) -> None:
     order = list(PAPER)
     rows = sorted({r.row for r in runs}, key=lambda row: (order.index(_task(row).replace(" Noisy-TV", ""))
                                                          if _task(row).replace(" Noisy-TV", "") in order else 99,
-                                                         "Noisy-TV" in row, -int(row.split("n_steps ")[1].split()[0])))
+                                                         "Noisy-TV" in row, -int(re.search(r"n_steps (\d+)", row).group(1)), row))
     given = {}
     for item in args.commit_of:
         d, sep, c = item.partition("=")

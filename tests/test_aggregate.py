@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from vacerl_rl.aggregate import collect, main, method_label, table
+from vacerl_rl.aggregate import collect, main, method_label, row_label, table
 
 
 def _run(root, name, method, seed, ret=None, status="finished", extra=None, task="FL-4x4", both=None):
@@ -233,3 +233,11 @@ def test_an_unknown_score_is_one_line_and_writes_nothing(tmp_path, capsys, bad):
         main([str(tmp_path), "--out", str(tmp_path / "agg"), "--score", bad])
     assert f"score {bad!r}: expected final, mean or lastN with N >= 1 (e.g. last3)" in capsys.readouterr().err
     assert not list(tmp_path.glob("agg*"))
+
+
+def test_a_ppo_setting_off_sb3s_defaults_is_a_row_of_its_own():
+    base = {"task": {"id": "MG-1"}, "algo": {"n_steps": 2048, "num_envs": 1}}
+    row = lambda **algo: row_label(OmegaConf.create({**base, "algo": {**base["algo"], **algo}}))  # noqa: E731
+    assert row() == row(target_kl=None, normalize_advantage=True) == "MG-1, n_steps 2048"
+    assert row(target_kl=0.02) == "MG-1, n_steps 2048, target_kl 0.02"
+    assert row(normalize_advantage=False) == "MG-1, n_steps 2048, advantages unnormalised"

@@ -111,9 +111,20 @@ def _reward_label(cfg: DictConfig) -> str:
 
 
 def row_label(cfg: DictConfig) -> str:
-    """The row of a run: its task (with Noisy-TV) and its PPO setting."""
+    """The row of a run: its task (with Noisy-TV) and its PPO setting, with ``algo.target_kl`` and
+    ``algo.normalize_advantage=false`` where set (SB3's defaults otherwise).
+
+    Examples:
+        >>> row_label(OmegaConf.create({"task": {"id": "MG-1"}, "algo": {"n_steps": 128, "num_envs": 16,
+        ...                                                               "target_kl": 0.05}}))
+        'MG-1, n_steps 128 × 16 envs, target_kl 0.05'
+    """
     algo = cfg.algo
     setting = f"n_steps {int(algo.n_steps)}" + (f" × {int(algo.num_envs)} envs" if int(algo.num_envs) > 1 else "")
+    if algo.get("target_kl") is not None:
+        setting += f", target_kl {float(algo.target_kl):g}"
+    if algo.get("normalize_advantage", True) is False:
+        setting += ", advantages unnormalised"
     return f"{cfg.task.id}{' Noisy-TV' if cfg.task.get('noisy_tv', False) else ''}, {setting}"
 
 
