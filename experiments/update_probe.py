@@ -13,8 +13,8 @@ reward plus K times the method's intrinsic reward (1: as the run did, 0: the ext
 ``lr=1e-4``: a new updater of those settings on the run's networks and Adam state). Per batch it prints the
 episodes and successes, the intrinsic reward, the advantages' std and the policy's entropy on the batch, the
 KL divergence of the policy after the update from the one before on the batch's observations (mean and max)
-and the mean probability of each action before and after: how far one update moved the policy, and what
-moved it. With ``--orders K`` the next update is repeated K times on the next batch, each with another
+and the mean probability of each action before and after, and the update's seconds: how far one update
+moved the policy, and what moved it. With ``--orders K`` the next update is repeated K times on the next batch, each with another
 minibatch order: how often such an update moves the policy far.
 """
 
@@ -27,6 +27,7 @@ import dataclasses
 import logging
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import torch
@@ -68,10 +69,11 @@ class UpdateEffect:
     before: list[float]
     after: list[float]
     minibatches: float | None
+    seconds: float = dataclasses.field(compare=False)  # wall time, not part of what the update did
 
     def line(self, names: list[str]) -> str:
         probs = ", ".join(f"{n} {b:.3f}→{a:.3f}" for n, b, a in zip(names, self.before, self.after))
-        steps = "" if self.minibatches is None else f"; {self.minibatches:.0f} minibatches"
+        steps = ("" if self.minibatches is None else f"; {self.minibatches:.0f} minibatches") + f", {self.seconds:.2f} s"
         return (f"batch to {self.frames:,} frames: {self.episodes} episodes ended, {self.successes} successes, "
                 f"intrinsic reward {self.intrinsic:.5f} a step; advantage std {self.advantage_std:.4f}, policy entropy "
                 f"{self.entropy:.3f}; KL(before ‖ after) mean {self.kl_mean:.4f}, "
@@ -135,7 +137,9 @@ def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
                 p0 = torch.softmax(net(obs), -1)
                 advantage = agent.updater.advantage(batch.clone())["advantage"]
             episodes, successes = int(batch["next", "done"].sum()), episode_successes(batch)
+            t0 = time.perf_counter()
             stats = loop._step(batch)
+            seconds = time.perf_counter() - t0
             with torch.no_grad():
                 p1 = torch.softmax(net(obs), -1)
             kl = _kl(p0, p1)
@@ -143,7 +147,7 @@ def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
                                         float(intrinsic.mean()) if intrinsic is not None else 0.0,
                                         float(advantage.std()), float(-(p0 * p0.clamp_min(1e-12).log()).sum(-1).mean()),
                                         float(kl.mean()), float(kl.max()), p0.mean(0).tolist(), p1.mean(0).tolist(),
-                                        stats.get("minibatches")))
+                                        stats.get("minibatches"), seconds))
     return effects, names
 
 
