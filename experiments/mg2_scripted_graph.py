@@ -35,17 +35,22 @@ KEY_STEPS = {"pick up the ball": ("pickup", "ball"), "drop (the ball)": ("drop",
 CHAIN = [("pick up the key", "open the door"), ("open the door", "pick up the box")]
 
 
-def causal_settings(items: list[str]) -> dict:
-    """``--set FIELD=VALUE ...`` as ``{field: value}`` (YAML values), each field a causal setting;
-    a bad item ends the script with one line naming it."""
+def dataclass_settings(items: list[str], fields, what: str) -> dict:
+    """``--set FIELD=VALUE ...`` as ``{field: value}`` (YAML values), each field one of ``fields``; a bad
+    item ends the script with one line naming it and ``what`` a valid field is."""
     extra = {}
     for item in items:
         key, sep, value = item.partition("=")
-        if not sep or key not in CausalDiscoveryConfig.__dataclass_fields__:
-            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with FIELD a causal setting "
-                             "(vacerl_rl.causal.CausalDiscoveryConfig)")
+        if not sep or key not in fields:
+            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with FIELD {what}")
         extra[key] = yaml.safe_load(value)
     return extra
+
+
+def causal_settings(items: list[str]) -> dict:
+    """``--set FIELD=VALUE ...`` of causal settings (:class:`~vacerl_rl.causal.CausalDiscoveryConfig`)."""
+    return dataclass_settings(items, CausalDiscoveryConfig.__dataclass_fields__,
+                              "a causal setting (vacerl_rl.causal.CausalDiscoveryConfig)")
 
 
 def describe(graph, i: int) -> tuple[str, str]:

@@ -31,27 +31,21 @@ import time
 from pathlib import Path
 
 import torch
-import yaml
 from omegaconf import OmegaConf
 
 from vacerl_rl.algos.ppo import PPOConfig, PPOUpdater
 from vacerl_rl.evaluation import episode_successes
 from vacerl_rl.loop import CHECKPOINT, TrainLoop
 
+from mg2_scripted_graph import dataclass_settings  # experiments/ is on sys.path when this runs as a script  # isort: skip
+
 log = logging.getLogger("update_probe")
 
 
 def algo_settings(items: list[str]) -> dict:
-    """``FIELD=VALUE`` pairs (YAML values) of :class:`PPOConfig`; anything else refused in one line."""
+    """``FIELD=VALUE`` pairs (YAML values) of :class:`PPOConfig`'s update settings; anything else refused in one line."""
     fields = {f.name for f in dataclasses.fields(PPOConfig)} - {"name", "num_envs", "n_steps", "hidden", "compile"}
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or key not in fields:
-            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with FIELD a PPO setting of the update, one of "
-                             f"{', '.join(sorted(fields))}")
-        out[key] = yaml.safe_load(value)
-    return out
+    return dataclass_settings(items, fields, f"a PPO setting of the update, one of {', '.join(sorted(fields))}")
 
 
 @dataclasses.dataclass
@@ -119,8 +113,14 @@ def _reweighted(batch, intrinsic_scale: float):
     return batch, intrinsic
 
 
-def _kl(p0: torch.Tensor, p1: torch.Tensor) -> torch.Tensor:
-    return (p0 * (p0.clamp_min(1e-12).log() - p1.clamp_min(1e-12).log())).sum(-1)
+def _log_probs(net, obs: torch.Tensor) -> torch.Tensor:
+    with torch.no_grad():
+        return torch.log_softmax(net(obs), -1)
+
+
+def _kl(log_p0: torch.Tensor, log_p1: torch.Tensor) -> torch.Tensor:
+    """KL(p0 ‖ p1) per observation, from log-probabilities (no clamp where a probability is 0 in float)."""
+    return (log_p0.exp() * (log_p0 - log_p1)).sum(-1)
 
 
 def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
@@ -133,19 +133,19 @@ def probe(checkpoint: Path, batches: int = 1, intrinsic_scale: float = 1.0,
         for _ in range(batches):
             batch, intrinsic = _reweighted(agent.collect(), intrinsic_scale)
             obs = batch["observation"].reshape(-1, *agent.obs_shape)
+            log_p0 = _log_probs(net, obs)
             with torch.no_grad():
-                p0 = torch.softmax(net(obs), -1)
                 advantage = agent.updater.advantage(batch.clone())["advantage"]
             episodes, successes = int(batch["next", "done"].sum()), episode_successes(batch)
             t0 = time.perf_counter()
             stats = loop._step(batch)
             seconds = time.perf_counter() - t0
-            with torch.no_grad():
-                p1 = torch.softmax(net(obs), -1)
-            kl = _kl(p0, p1)
+            log_p1 = _log_probs(net, obs)
+            kl = _kl(log_p0, log_p1)
+            p0, p1 = log_p0.exp(), log_p1.exp()
             effects.append(UpdateEffect(loop.frames, episodes, successes,
                                         float(intrinsic.mean()) if intrinsic is not None else 0.0,
-                                        float(advantage.std()), float(-(p0 * p0.clamp_min(1e-12).log()).sum(-1).mean()),
+                                        float(advantage.std()), float(-(p0 * log_p0).sum(-1).mean()),
                                         float(kl.mean()), float(kl.max()), p0.mean(0).tolist(), p1.mean(0).tolist(),
                                         stats.get("minibatches"), seconds))
     return effects, names
@@ -164,8 +164,7 @@ def shuffles(checkpoint: Path, orders: int, intrinsic_scales: list[float],
         obs = batch["observation"].reshape(-1, *agent.obs_shape)
         nets = copy.deepcopy((agent.actor.state_dict(), agent.critic.state_dict()))
         adam = copy.deepcopy(agent.updater.optimizer.state_dict())
-        with torch.no_grad():
-            p0 = torch.softmax(net(obs), -1)
+        log_p0 = _log_probs(net, obs)
         for scale in intrinsic_scales:
             out[scale] = []
             for order in range(orders):
@@ -174,8 +173,7 @@ def shuffles(checkpoint: Path, orders: int, intrinsic_scales: list[float],
                 agent.updater.optimizer.load_state_dict(adam)
                 agent.updater.generator = torch.Generator().manual_seed(order)
                 agent.updater.update(_reweighted(batch.clone(), scale)[0])
-                with torch.no_grad():
-                    out[scale].append(float(_kl(p0, torch.softmax(net(obs), -1)).mean()))
+                out[scale].append(float(_kl(log_p0, _log_probs(net, obs)).mean()))
     return out
 
 
