@@ -11,8 +11,8 @@ when its directory holds one, and kept (``keep_runs.py``) once it has finished.
 A run trains in ``<root>/<name>`` (``hydra.run.dir``), its output in ``<root>/<name>.log``; the optional
 third field runs it from another checkout of this repository (code of another commit, with this
 checkout's environment). Starting the queue again after an interruption continues every run where its
-checkpoint left it (``resume=<run dir>``), skips the finished ones and those another queue is training
-(``<run dir>/queue.pid``); a run that fails is reported and not retried in the same queue. SIGINT or
+checkpoint left it (``resume=<run dir>``), skips the finished ones, and counts and awaits those another
+process trains (its pid in ``<run dir>/queue.pid``); a run that fails is reported and not retried in the same queue. SIGINT or
 SIGTERM to the queue reaches its runs, which checkpoint after the batch in flight before they stop.
 """
 
@@ -100,12 +100,12 @@ def command(line: Line, run_dir: Path, python: str) -> list[str]:
 
 def run_queue(lines: list[Line], root: Path, jobs: int, python: str = sys.executable, keep: Path | None = None,
               poll_s: float = 5.0) -> dict[str, str]:
-    """Runs the lines, at most ``jobs`` at once; returns each name's outcome (``finished``, ``failed``,
-    ``stopped``, or ``running`` for one another queue trains)."""
+    """Runs the lines, at most ``jobs`` at once (those another process trains, by its ``queue.pid``,
+    counted and awaited); returns each name's outcome (``finished``, ``failed`` or ``stopped``)."""
     root.mkdir(parents=True, exist_ok=True)
     children: dict[str, subprocess.Popen] = {}
     outcome: dict[str, str] = {}
-    stopping = []
+    stopping, announced = [], set()
 
     def forward(signum, frame):
         log.warning("signal %d: stopping the queue's %d runs (each checkpoints first)", signum, len(children))
@@ -135,19 +135,23 @@ def run_queue(lines: list[Line], root: Path, jobs: int, python: str = sys.execut
                     return outcome
                 time.sleep(poll_s)
                 continue
-            pending = []
+            pending, elsewhere = [], []
             for line in lines:
                 if line.name in outcome or line.name in children:
                     continue
                 s = state(root / line.name)
                 if s == "finished":
                     outcome[line.name] = "finished"
-                elif s == "running":
-                    outcome[line.name] = "running"
-                    log.info("%s: trained by another queue (%s)", line.name, root / line.name / "queue.pid")
+                    if keep is not None and line.name in announced:  # finished under another process
+                        _keep(root / line.name, keep)
+                elif s == "running":  # another process trains it: it counts against --jobs, and is awaited
+                    if line.name not in announced:
+                        announced.add(line.name)
+                        log.info("%s: trained by another process (%s)", line.name, root / line.name / "queue.pid")
+                    elsewhere.append(line)
                 else:
                     pending.append(line)
-            for line in pending[: max(0, jobs - len(children))]:
+            for line in pending[: max(0, jobs - len(children) - len(elsewhere))]:
                 run_dir = root / line.name
                 cmd = command(line, run_dir, python)
                 env = {**os.environ, "PYTHONPATH": os.pathsep.join(
@@ -159,7 +163,7 @@ def run_queue(lines: list[Line], root: Path, jobs: int, python: str = sys.execut
                 children[line.name] = p
                 log.info("%s: %s (%s)", line.name, "resumed" if cmd[-1].startswith("resume=") else "started",
                          " ".join(cmd[3:]))
-            if not children:
+            if not children and not elsewhere:
                 return outcome
             time.sleep(poll_s)
     finally:
@@ -198,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     outcome = run_queue(lines, args.root, args.jobs, keep=args.keep, poll_s=args.poll)
     failed = sorted(n for n, o in outcome.items() if o == "failed")
     log.info("queue done: %s", ", ".join(f"{o} {sum(v == o for v in outcome.values())}"
-                                         for o in ("finished", "failed", "stopped", "running")))
+                                         for o in ("finished", "failed", "stopped")))
     return 1 if failed else 0
 
 

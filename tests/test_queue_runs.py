@@ -43,3 +43,19 @@ def test_a_bad_spec_is_one_line_and_starts_nothing(tmp_path, capsys, text, messa
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert not (tmp_path / "long").exists()
+
+
+def test_a_run_another_process_trains_is_running_until_that_process_ends(tmp_path):
+    import subprocess
+
+    run = tmp_path / "r"
+    run.mkdir()
+    (run / "checkpoint.pt").write_bytes(b"")
+    p = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        (run / "queue.pid").write_text(str(p.pid))
+        assert queue_runs.state(run) == "running"
+    finally:
+        p.kill()
+        p.wait()
+    assert queue_runs.state(run) == "resumable"  # its process gone: the next queue resumes it
