@@ -1,9 +1,9 @@
-"""Keeps the record of finished runs under ``experiments/results/runs/``: what a table needs, without
+"""Keeps the record of finished runs under ``experiments/results/records/``: what a table needs, without
 the checkpoints, logs and graphs.
 
     python experiments/keep_runs.py /tmp/long/mg2_vacerl_s1 /tmp/long/mg2_none_s1
-    vacerl-aggregate experiments/results/runs/mg2_*           # a table from the kept records
-    python experiments/table1.py current experiments/results/runs
+    vacerl-aggregate experiments/results/records/mg2_*           # a table from the kept records
+    python experiments/table1.py current experiments/results/records
 
 A run directory is scratch (``outputs/``, ``multirun/`` or a folder outside the checkout) and may not
 outlive the machine; a table regenerated later reads these records instead. Each record is the run's
@@ -27,7 +27,7 @@ from pathlib import Path
 log = logging.getLogger("keep_runs")
 
 REPO = Path(__file__).resolve().parent.parent
-KEPT = REPO / "experiments" / "results" / "runs"
+KEPT = REPO / "experiments" / "results" / "records"
 #: the files of a record, relative to the run directory (the first two are required)
 FILES = [".hydra/config.yaml", "metrics.csv", "summary.json", ".hydra/overrides.yaml", "rounds.csv"]
 

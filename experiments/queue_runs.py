@@ -186,8 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("spec", type=Path, help="the spec file: 'name | overrides [| checkout]' a line")
     p.add_argument("--root", type=Path, required=True, help="where the run directories go")
     p.add_argument("--jobs", type=int, default=2, help="runs at once (default 2: one a core on two cores)")
-    p.add_argument("--keep", nargs="?", type=Path, const=REPO / "experiments" / "results" / "runs", default=None,
-                   help="keep each finished run's record (default experiments/results/runs/)")
+    p.add_argument("--keep", nargs="?", type=Path, const=REPO / "experiments" / "results" / "records", default=None,
+                   help="keep each finished run's record (default experiments/results/records/)")
     p.add_argument("--poll", type=float, default=30.0, help="seconds between looks at the runs")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
