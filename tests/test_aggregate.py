@@ -241,3 +241,17 @@ def test_a_ppo_setting_off_sb3s_defaults_is_a_row_of_its_own():
     assert row() == row(target_kl=None, normalize_advantage=True) == "MG-1, n_steps 2048"
     assert row(target_kl=0.02) == "MG-1, n_steps 2048, target_kl 0.02"
     assert row(normalize_advantage=False) == "MG-1, n_steps 2048, advantages unnormalised"
+
+
+def test_per_run_lists_each_run_with_its_final_values_and_commit(tmp_path):
+    _evaluated(tmp_path / "mr", "none_s0", "none", 0, [1.0, 0.0, 0.5, 0.8], [1.0, 0.6, 1.0, 0.9])
+    s = tmp_path / "mr" / "none_s0" / "summary.json"
+    s.write_text(json.dumps({**json.loads(s.read_text()), "wall_s": 1500.0, "commit": "abc1234", "rounds": 2}))
+    _run(tmp_path / "mr", "count_s1", "count", 1, status="unfinished")
+    assert main([str(tmp_path / "mr"), "--out", str(tmp_path / "agg"), "--per-run"]) == 0
+    md = (tmp_path / "agg.md").read_text()
+    assert "## Each run" in md and "--per-run" in md
+    assert "| MG-1, n_steps 128 × 16 envs | PPO | 0 | finished | 4,000 | 80 · 90 | – | 2 | 25 | abc1234 |" in md
+    assert "| FL-4x4, n_steps 256 | Count | 1 | unfinished | 1,024 | – · – | 1 | – | – | – |" in md
+    assert main([str(tmp_path / "mr"), "--out", str(tmp_path / "agg2")]) == 0
+    assert "## Each run" not in (tmp_path / "agg2.md").read_text()

@@ -26,7 +26,8 @@ in [0, 1]); ``<out>_curves.png`` (eval return against frames, mean and min-max b
 seeds, one panel per row, each unfinished run dashed up to the frames it reached; a run evaluated
 only at its end is a marker) and ``<out>_profiles.png``
 (performance profiles over the rows every method ran). ``<out>`` defaults to ``<first dir>_aggregate``
-beside the first directory.
+beside the first directory. ``--per-run`` adds a line per run: its final evaluation both ways, the
+frames it reached, training successes, discovery rounds, wall minutes and commit.
 """
 
 from __future__ import annotations
@@ -464,10 +465,38 @@ def _code_line(runs: list[Run]) -> str:
     return f"Commit: the runs' code {commits}; their CPU capability {cpus}"
 
 
+def _run_lines(runs: list[Run]) -> list[str]:
+    """A section with a line per run: its final evaluation both ways, frames, training successes, discovery
+    rounds, wall minutes and commit (an unfinished run: its last logged values)."""
+    lines = ["## Each run", "", "| row | method | seed | status | frames | final greedy · sampled ×100 "
+             "| training successes | rounds | wall min | commit |", "|---|---|---|---|---|---|---|---|---|---|"]
+    order = _methods(runs)
+    for r in sorted(runs, key=lambda r: (r.row, order.index(r.method), r.seed)):
+        last = {}
+        if (r.path / "metrics.csv").exists():
+            with open(r.path / "metrics.csv") as f:
+                rows = list(csv.DictReader(f))
+            last = rows[-1] if rows else {}
+        s = r.summary if r.status == "finished" else {}
+        frames = s.get("frames") or last.get("frames")
+        ev = " · ".join(f"{100 * r.returns[k]:.0f}" if k in r.returns else "–" for k in EVALS)
+        if r.status != "finished":
+            ev = " · ".join(f"{100 * float(last[f'eval_return_{k}']):.0f}" if last.get(f"eval_return_{k}") not in
+                            (None, "") else "–" for k in EVALS)
+        successes = last.get("train_success_episodes")
+        wall = s.get("wall_s")
+        lines.append(f"| {r.row} | {TITLES.get(r.method, r.method)} | {r.seed} | {r.status} | "
+                     f"{f'{int(float(frames)):,}' if frames else '–'} | {ev} | "
+                     f"{int(float(successes)) if successes not in (None, '') else '–'} | {s.get('rounds', '–')} | "
+                     f"{f'{wall / 60:.0f}' if wall else '–'} | {s.get('commit', '–')} |")
+    return [*lines, ""]
+
+
 def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, command: str = "",
-          reps: int = DEFAULT_REPS, score: str = "final") -> list[str]:
+          reps: int = DEFAULT_REPS, score: str = "final", per_run: bool = False) -> list[str]:
     """Writes ``out.md``, ``out.csv``, ``out_curves.png`` and ``out_profiles.png``; returns the
-    problems it names. ``score``: the one :func:`collect` read the runs with (it names the tables)."""
+    problems it names. ``score``: the one :func:`collect` read the runs with (it names the tables);
+    ``per_run``: a section with a line per run as well."""
     if not runs:
         raise ValueError("no run directory (with .hydra/config.yaml) below the given directories")
     problems = _problems(runs, expected_seeds)
@@ -487,6 +516,8 @@ def write(runs: list[Run], out: Path, expected_seeds: list[int] | None = None, c
             lines += sec_lines
             if over and profiles is None:
                 profiles = (kind, over, over_rows)
+    if per_run:
+        md += _run_lines(runs)
     if problems:
         md += ["Not in the table:", *problems]
     (out.parent / f"{out.name}.md").write_text("\n".join(md) + "\n")
@@ -516,6 +547,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--score", default="final",
                    help="a run's number: final (its last evaluation), mean (of all its evaluations) or lastN "
                         "(of its last N, e.g. last3)")
+    p.add_argument("--per-run", action="store_true",
+                   help="a section with a line per run (final evaluation both ways, frames, training successes, "
+                        "rounds, wall minutes, commit)")
     args = p.parse_args(argv)
     if args.reps < 1:
         p.error(f"--reps must be >= 1, got {args.reps}")
@@ -530,8 +564,8 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         p.error(str(e))
     command = ("vacerl-aggregate " + " ".join(map(str, args.dirs)) + "".join(f" --split {k}" for k in args.split)
-               + ("" if args.score == "final" else f" --score {args.score}"))
-    problems = write(runs, out, args.expected_seeds, command, args.reps, args.score)
+               + ("" if args.score == "final" else f" --score {args.score}") + (" --per-run" if args.per_run else ""))
+    problems = write(runs, out, args.expected_seeds, command, args.reps, args.score, args.per_run)
     for line in problems:
         log.warning("%s", line)
     for d in args.dirs:
