@@ -255,3 +255,5 @@ def test_per_run_lists_each_run_with_its_final_values_and_commit(tmp_path):
     assert "| FL-4x4, n_steps 256 | Count | 1 | unfinished | 1,024 | – · – | 1 | – | – | – |" in md
     assert main([str(tmp_path / "mr"), "--out", str(tmp_path / "agg2")]) == 0
     assert "## Each run" not in (tmp_path / "agg2.md").read_text()
+    assert main([str(tmp_path / "mr"), "--out", str(tmp_path / "agg3"), "--per-run", "--score", "mean"]) == 0
+    assert "| PPO | 0 | finished | 4,000 | 80 · 90 |" in (tmp_path / "agg3.md").read_text()  # still the final one

@@ -479,10 +479,12 @@ def _run_lines(runs: list[Run]) -> list[str]:
             last = rows[-1] if rows else {}
         s = r.summary if r.status == "finished" else {}
         frames = s.get("frames") or last.get("frames")
-        ev = " · ".join(f"{100 * r.returns[k]:.0f}" if k in r.returns else "–" for k in EVALS)
-        if r.status != "finished":
-            ev = " · ".join(f"{100 * float(last[f'eval_return_{k}']):.0f}" if last.get(f"eval_return_{k}") not in
-                            (None, "") else "–" for k in EVALS)
+        # the final evaluation whatever --score averages: the summary's (a run from before both were logged:
+        # its configured one), an unfinished run's last logged one
+        final = ({k: s[f"eval_return_{k}"] for k in EVALS if f"eval_return_{k}" in s} or
+                 dict(r.returns) if s else
+                 {k: float(last[f"eval_return_{k}"]) for k in EVALS if last.get(f"eval_return_{k}") not in (None, "")})
+        ev = " · ".join(f"{100 * float(final[k]):.0f}" if k in final else "–" for k in EVALS)
         successes = last.get("train_success_episodes")
         wall = s.get("wall_s")
         lines.append(f"| {r.row} | {TITLES.get(r.method, r.method)} | {r.seed} | {r.status} | "
