@@ -32,7 +32,8 @@ KEPT = REPO / "experiments" / "results" / "records"
 FILES = [".hydra/config.yaml", "metrics.csv", "summary.json", ".hydra/overrides.yaml", "rounds.csv"]
 
 
-def _finished(run: Path) -> bool:
+def finished(run: Path) -> bool:
+    """Whether ``run`` has a summary that is not an interrupted run's."""
     s = run / "summary.json"
     return s.exists() and not json.loads(s.read_text()).get("interrupted")
 
@@ -42,6 +43,15 @@ def _same_run(a: Path, b: Path) -> bool:
     return (a / ".hydra" / "config.yaml").read_text() == (b / ".hydra" / "config.yaml").read_text()
 
 
+def check(run: Path, unfinished: bool = False) -> None:
+    """Raises ``ValueError`` (one line) unless ``run`` is a run directory, finished unless ``unfinished``."""
+    if not (run / ".hydra" / "config.yaml").is_file() or not (run / "metrics.csv").is_file():
+        raise ValueError(f"{run}: not a run directory (expected .hydra/config.yaml and metrics.csv)")
+    if not unfinished and not finished(run):
+        raise ValueError(f"{run}: not finished (no summary.json, or an interrupted one); "
+                         "--unfinished keeps its progress")
+
+
 def keep(run: Path, to: Path = KEPT, unfinished: bool = False, force: bool = False) -> Path:
     """Copies ``run``'s record into ``to/<run's name>/`` and returns that directory.
 
@@ -49,11 +59,7 @@ def keep(run: Path, to: Path = KEPT, unfinished: bool = False, force: bool = Fal
         ValueError: ``run`` is not a run directory, is unfinished without ``unfinished``, or its name
             is kept for another run without ``force``; nothing is written then.
     """
-    if not (run / ".hydra" / "config.yaml").is_file() or not (run / "metrics.csv").is_file():
-        raise ValueError(f"{run}: not a run directory (expected .hydra/config.yaml and metrics.csv)")
-    if not unfinished and not _finished(run):
-        raise ValueError(f"{run}: not finished (no summary.json, or an interrupted one); "
-                         "--unfinished keeps its progress")
+    check(run, unfinished)
     dest = to / run.name
     if dest.exists() and not force and not _same_run(run, dest):
         raise ValueError(f"{dest}: kept for another run (a different config); --force replaces it")
@@ -78,11 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:  # every run checked before any is written
         for run in args.runs:
-            if not (run / ".hydra" / "config.yaml").is_file():
-                raise ValueError(f"{run}: not a run directory (expected .hydra/config.yaml and metrics.csv)")
-            if not args.unfinished and not _finished(run):
-                raise ValueError(f"{run}: not finished (no summary.json, or an interrupted one); "
-                                 "--unfinished keeps its progress")
+            check(run, args.unfinished)
         args.to.mkdir(parents=True, exist_ok=True)
         for run in args.runs:
             log.info("kept %s", keep(run, args.to, args.unfinished, args.force))

@@ -19,7 +19,6 @@ SIGTERM to the queue reaches its runs, which checkpoint after the batch in fligh
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import signal
@@ -28,6 +27,9 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import keep_runs  # noqa: E402
 
 log = logging.getLogger("queue_runs")
 
@@ -78,8 +80,7 @@ def parse_spec(text: str, default_checkout: Path = REPO) -> list[Line]:
 def state(run_dir: Path) -> str:
     """``finished`` (a summary, not an interrupted one), ``running`` (a live ``queue.pid``),
     ``resumable`` (a checkpoint) or ``new``."""
-    summary = run_dir / "summary.json"
-    if summary.exists() and not json.loads(summary.read_text()).get("interrupted"):
+    if keep_runs.finished(run_dir):
         return "finished"
     pid_file = run_dir / "queue.pid"
     if pid_file.exists():
@@ -172,9 +173,6 @@ def run_queue(lines: list[Line], root: Path, jobs: int, python: str = sys.execut
 
 
 def _keep(run_dir: Path, to: Path) -> None:
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import keep_runs
-
     try:
         log.info("kept %s", keep_runs.keep(run_dir, to))
     except ValueError as e:
