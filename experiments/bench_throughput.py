@@ -34,11 +34,19 @@ which costs more than the transform itself.
 new codes as under the Noisy-TV (so its side table is merged into the main one 3 times), with 10^5
 and 10^6 codes already counted, against the same with an empty table, and prints the ratios (1.0:
 the cost does not grow with the table).
+
+``--view`` measures MiniGrid's view built by ``vacerl_rl.envs.minigrid_view`` against MiniGrid's own
+``gen_obs`` (the same arrays, ``tests/test_minigrid_view.py``): the raw env with random actions and
+the training loop's agent at ``--num-envs``, each configuration interleaved ``--reps`` times in one
+process; it prints the medians and the ratios fast/MiniGrid.
+
+    python experiments/bench_throughput.py --view --tasks MG-1 MG-2 MG-3 --num-envs 16
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import tempfile
 import time
@@ -93,6 +101,23 @@ def ours_fps(task: str, frames: int, num_envs: int, compile: str = "long", obs_k
         fps = done / (time.perf_counter() - t0)
         agent.shutdown()
     return fps
+
+
+@contextlib.contextmanager
+def minigrid_view():
+    """Within it the task envs build their view with MiniGrid's own ``gen_obs`` (the baseline of ``--view``)."""
+    from minigrid.minigrid_env import MiniGridEnv
+
+    from vacerl_rl.envs.minigrid_layouts import BlockedRoomsEnv, KeyCorridorUnitRewardEnv
+
+    classes = (BlockedRoomsEnv, KeyCorridorUnitRewardEnv)
+    for c in classes:
+        c.gen_obs = MiniGridEnv.gen_obs
+    try:
+        yield
+    finally:
+        for c in classes:
+            del c.gen_obs  # back to FastViewMixin's
 
 
 def update_seconds(task: str, compile: bool, epochs: int = 2, reps: int = 3) -> tuple[float, float]:
@@ -231,6 +256,7 @@ def main() -> None:
     p.add_argument("--once-per-episode", action="store_true", help="with --transform: a node pays once per episode")
     p.add_argument("--step-cost", action="store_true", help="time CausalRewardTransform._step alone (µs per step)")
     p.add_argument("--update", action="store_true", help="PPOUpdater.update eager against compiled")
+    p.add_argument("--view", action="store_true", help="MiniGrid: the fast view against MiniGrid's gen_obs")
     p.add_argument("--count-table", action="store_true", help="SimHashCountTransform's step cost against its table size")
     args = p.parse_args()
     torch.set_num_threads(1)
@@ -248,6 +274,21 @@ def main() -> None:
                                 for k in (False, True)]
             log.info("%-8s PPOUpdater.update (2 epochs, 2048 frames): eager %.3f s, compiled %.3f s (first call %.1f s), "
                      "compiled/eager %.2f", task, e, c, f1, c / e)
+        return
+    if args.view:
+        for task in args.tasks:
+            runs = {}
+            for _ in range(args.reps):  # interleaved
+                for base in (True, False):
+                    with minigrid_view() if base else contextlib.nullcontext():
+                        runs.setdefault((base, "raw"), []).append(raw_env_fps(task, 20000))
+                        for n in args.num_envs:
+                            runs.setdefault((base, n), []).append(ours_fps(task, args.frames, n, args.compile))
+            med = {k: float(np.median(v)) for k, v in runs.items()}
+            for what in ("raw", *args.num_envs):
+                label = "raw env" if what == "raw" else f"ours num_envs={what}"
+                log.info("%-6s %-18s MiniGrid gen_obs %7.0f f/s  fast view %7.0f f/s  ratio %.2f", task, label,
+                         med[(True, what)], med[(False, what)], med[(False, what)] / med[(True, what)])
         return
     if args.count_table:
         base = count_step_us(0)

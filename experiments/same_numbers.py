@@ -29,7 +29,7 @@ _PPO = ["task=FL-4x4", "algo=ppo_small", "algo.n_epochs=2", "frames=2048", "sche
         "schedule.rebuild_every=512", "eval.episodes=10", "eval.every=512", "logger.progress=false", *_TINY]
 _HAC = ["task=FetchReach", "algo=hac", "algo.updates=2", "algo.batch_size=64", "frames=600", "eval.episodes=2",
         "eval.every=300", "logger.progress=false"]
-#: case -> overrides: every method on FL-4x4, a vectorised env, MG-1, HAC, VACERL-HAC and DDPG+HER
+#: case -> overrides: every method on FL-4x4, a vectorised env, MG-1, MG-2, HAC, VACERL-HAC and DDPG+HER
 CASES = {
     **{f"ppo_{m}": [*_PPO, f"exploration={m}"] for m in ("none", "count", "rnd", "attention", "cai", "vacerl",
                                                          "vacerl_paper")},
@@ -37,6 +37,8 @@ CASES = {
     "ppo_mg1_vacerl": ["task=MG-1", "exploration=vacerl", "algo.n_steps=128", "algo.n_epochs=1", "frames=1024",
                        "schedule.head_frames=512", "schedule.rebuild_every=256", "eval.episodes=2",
                        "logger.progress=false", *_TINY],
+    "ppo_mg2_count": ["task=MG-2", "exploration=count", "algo.num_envs=16", "algo.n_steps=128", "algo.n_epochs=2",
+                      "frames=10240", "eval.every=8192", "eval.episodes=4", "logger.progress=false"],
     "ppo_count_long": ["task=FL-4x4", "algo=ppo_small", "exploration=count", "frames=8192", "eval.every=2048",
                        "eval.episodes=20", "logger.progress=false"],
     "main_job_short": ["frames=4096", "schedule.head_frames=1024", "schedule.rebuild_every=2048", "eval.every=2048",

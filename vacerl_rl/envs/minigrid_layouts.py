@@ -3,7 +3,8 @@
 MG-1 is MiniGrid's own ``KeyCorridorEnv(num_rows=1, room_size=3)``. MG-2..MG-4 are built by
 :class:`BlockedRoomsEnv`: a row of rooms with small interiors connected by locked doors, each door
 blocked by a ball on its left side, a key matching each door's colour in the room before it, and a
-blue box in the rightmost room. Picking up the box is the goal (+1 reward, episode ends).
+blue box in the rightmost room. Picking up the box is the goal (+1 reward, episode ends). Both env
+classes build MiniGrid's view with :class:`~vacerl_rl.envs.minigrid_view.FastViewMixin`.
 """
 
 from __future__ import annotations
@@ -14,11 +15,14 @@ from minigrid.core.roomgrid import RoomGrid
 from minigrid.core.world_object import Ball, Key
 from minigrid.envs.keycorridor import KeyCorridorEnv
 
+from vacerl_rl.envs.minigrid_view import FastViewMixin
+
 __all__ = ["BlockedRoomsEnv", "KeyCorridorUnitRewardEnv"]
 
 
-class KeyCorridorUnitRewardEnv(KeyCorridorEnv):
-    """MiniGrid Key Corridor with the paper's reward: +1 on success, 0 otherwise (MG-1)."""
+class KeyCorridorUnitRewardEnv(FastViewMixin, KeyCorridorEnv):
+    """MiniGrid Key Corridor with the paper's reward: +1 on success, 0 otherwise (MG-1); MiniGrid's view,
+    built by :func:`~vacerl_rl.envs.minigrid_view.egocentric_image`."""
 
     def _reward(self) -> float:
         return 1.0
@@ -28,8 +32,11 @@ def _mission() -> str:  # a module-level function, so the env pickles (checkpoin
     return "pick up the blue box"
 
 
-class BlockedRoomsEnv(RoomGrid):
+class BlockedRoomsEnv(FastViewMixin, RoomGrid):
     """Rooms in a row, locked doors blocked by balls, keys of the doors' colours, a blue box.
+
+    The observation is MiniGrid's egocentric view, built by
+    :func:`~vacerl_rl.envs.minigrid_view.egocentric_image` (the same array, faster).
 
     Args:
         num_rooms: number of rooms in the row (2 for MG-2/MG-3, 3 for MG-4).
