@@ -498,3 +498,49 @@ def test_vacerl_pre_tree_count_pays_every_step_until_a_tree_pays_then_hands_over
     assert fresh.pre_tree_on is False and fresh._pre_tree_mix.scale == 0.0
     with pytest.raises(ValueError, match="exploration.pre_tree"):
         VACERLConfig(pre_tree="rnd")
+
+
+def test_vacerl_pre_tree_count_idle_pays_again_when_a_later_tree_pays_nothing():
+    """exploration.pre_tree=count_idle: the count bonus hands over to a paying tree, pays again (its
+    counts kept) from a round whose tree is empty, and its state survives a checkpoint."""
+    from vacerl_rl.causal import CausalDiscoveryConfig
+    from vacerl_rl.exploration import make_exploration
+    from vacerl_rl.exploration.base import Round, RunContext
+    from vacerl_rl.exploration.vacerl import VACERLConfig
+
+    ctx = RunContext("vector", (16,), 4, 100, 0, torch.Generator(), CausalDiscoveryConfig(mode="exact"))
+    cfg = VACERLConfig(pre_tree="count_idle", pre_tree_alpha=0.5, once_per_episode=False, episode_cap=None, scale=1.0)
+    m = make_exploration(cfg, ctx)
+
+    def reward(cells):
+        obs = torch.stack([OBS[c] for c, _ in cells])
+        act = torch.tensor([a for _, a in cells])
+        n = len(cells)
+        td = TensorDict({"observation": obs, "action": act,
+                         "next": {"reward": torch.zeros(n, 1), "done": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
+        return m.transform(td)["next", "reward"].squeeze(-1)
+
+    root_only = CausalGraph.from_nodes(fl_step(14, 2)[None], OBS[14][None], torch.tensor([2]),
+                                       torch.tensor([float("inf")]), torch.zeros(1, 1, dtype=torch.bool), "exact", 4)
+    assert reward([(0, 1)]).tolist() == pytest.approx([0.5])  # first visit of (cell 0, down)
+    states = []
+    for index, (graph, on) in enumerate(((chain_graph(), False), (root_only, True), (root_only, True),
+                                         (chain_graph(), False), (root_only, True))):
+        m.rounds.run = lambda index, frames, g=graph: Round({"round": index, "frames": frames}, g)
+        m.round(index, 100)
+        assert m.pre_tree_on is on and m._pre_tree_mix.scale == (1.0 if on else 0.0)
+        if index == 0:  # the causal reward alone: (cell 0, down) pays nothing, yet it is counted
+            assert reward([(0, 1)]).tolist() == pytest.approx([0.0], abs=1e-6)
+        states.append(m.state_dict())
+    # on again with the counts it kept while off: (cell 0, down) is at its third visit
+    assert reward([(0, 1)]).tolist() == pytest.approx([0.5 / math.sqrt(3)])
+    for state in states[2:4]:
+        fresh = make_exploration(cfg, ctx)
+        fresh.load_state_dict(state)
+        assert fresh.pre_tree_on is state["pre_tree_on"]
+        assert fresh._pre_tree_mix.scale == (1.0 if state["pre_tree_on"] else 0.0)
+    once = make_exploration(VACERLConfig(pre_tree="count", once_per_episode=False, episode_cap=None, scale=1.0), ctx)
+    for graph in (chain_graph(), root_only):  # pre_tree=count: handed over for good
+        once.rounds.run = lambda index, frames, g=graph: Round({"round": index, "frames": frames}, g)
+        once.round(0, 100)
+    assert once.pre_tree_on is False

@@ -17,9 +17,10 @@ from vacerl_rl.transforms import AddIntrinsicReward, CausalRewardTransform, Caus
 
 __all__ = ["VACERLConfig", "VACERLExploration", "PRE_TREE", "PRE_TREE_KEY"]
 
-#: how VACERL explores before its first paying tree: ``none`` (the paper: the env's reward alone) or
-#: ``count`` (the Count baseline's SimHash bonus over every step, handed over to the causal reward)
-PRE_TREE = ("none", "count")
+#: how VACERL explores while no tree pays: ``none`` (the paper: the env's reward alone), ``count`` (the
+#: Count baseline's SimHash bonus over every step until the first paying tree, handed over to the causal
+#: reward for good) or ``count_idle`` (that bonus in every round whose tree pays nothing, later ones too)
+PRE_TREE = ("none", "count", "count_idle")
 #: where the pre-tree bonus is written (beside the causal ``intrinsic_reward``)
 PRE_TREE_KEY = "pre_tree_reward"
 
@@ -46,7 +47,9 @@ class VACERLConfig(ExplorationConfig):
             among them, then do not apply (HAC's random subgoals explore until a tree).
         pre_tree: what rewards exploration before the first tree that pays (one with a node under
             the goal step): ``count``, the Count baseline's bonus ``pre_tree_alpha / sqrt(n)`` over
-            every step, off from the round whose tree pays on, or ``none``, the paper's (no node, no
+            every step, off from the round whose tree pays on; ``count_idle``, the same bonus off
+            while a round's tree pays and on again from a round whose tree pays nothing (a later
+            round's stage can find no parent of the goal where an earlier one did); or ``none``, the paper's (no node, no
             bonus; docs/design.md, "The reward").
         pre_tree_alpha: the scale of that count bonus (the Count baseline's 0.001).
     """
@@ -89,7 +92,7 @@ class VACERLExploration(DiscoveryMethod):
         super().__init__(cfg, ctx)
         self.bonus = self.pre_tree = None
         #: whether the pre-tree count bonus still pays (until a round's tree does; never with HAC)
-        self.pre_tree_on = cfg.pre_tree == "count" and ctx.goal_space is None
+        self.pre_tree_on = cfg.pre_tree in ("count", "count_idle") and ctx.goal_space is None
         if ctx.goal_space is not None:
             gs = ctx.goal_space
             self.subgoal_sampler = CausalSubgoalSampler(goal_index=gs.goal_index, low=gs.low, high=gs.high,
@@ -111,6 +114,12 @@ class VACERLExploration(DiscoveryMethod):
         self.pre_tree_on = False
         self._pre_tree_mix.scale = 0.0
 
+    def _take_back(self) -> None:
+        """The count bonus pays again (``pre_tree=count_idle``, a round whose tree pays nothing); its
+        counts went on while it was off."""
+        self.pre_tree_on = True
+        self._pre_tree_mix.scale = 1.0
+
     def round(self, index: int, frames: int) -> Round:
         result = self.rounds.run(index, frames)
         graph = result.graph
@@ -125,6 +134,11 @@ class VACERLExploration(DiscoveryMethod):
             self._hand_over()
             log.info("round %d: the tree pays (height %d); the pre-tree count bonus hands over to it", index,
                      graph.height)
+        elif self.cfg.pre_tree == "count_idle" and self.pre_tree is not None and not self.pre_tree_on \
+                and graph.height == 0:
+            self._take_back()
+            log.info("round %d: the tree pays nothing; the count bonus pays again (exploration.pre_tree=count_idle)",
+                     index)
         if graph.num_nodes > 1 and graph.height == 0:
             strongest = float(torch.sigmoid(graph.eta[0, 1:]).max())
             log.warning("round %d: no node is a parent of the goal step (the strongest has sigma(eta) = %.2f, "
