@@ -1,8 +1,8 @@
 """MiniGrid's egocentric view without building grids: the same ``image`` array, a few times faster.
 
 ``MiniGridEnv.gen_obs`` slices the world into a new ``Grid``, rotates it ``agent_dir + 1`` times
-(a new ``Grid`` each time, every cell through ``Grid.set``/``Grid.get``) and encodes it; on MG-2 that
-is about a fifth of a PPO training step's time. :func:`egocentric_image` reads each view cell
+(a new ``Grid`` each time, every cell through ``Grid.set``/``Grid.get``) and encodes it: most of an
+MG-2 env step's time. :func:`egocentric_image` reads each view cell
 straight from the world's cell list through a per-direction offset table, runs the same occlusion
 pass (``Grid.process_vis``) on that view and encodes it, so the array is equal to
 ``gen_obs()["image"]`` cell for cell (``tests/test_minigrid_view.py`` checks it over random

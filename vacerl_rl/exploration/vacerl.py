@@ -142,8 +142,9 @@ class VACERLExploration(DiscoveryMethod):
         if graph.num_nodes > 1 and graph.height == 0:
             strongest = float(torch.sigmoid(graph.eta[0, 1:]).max())
             log.warning("round %d: no node is a parent of the goal step (the strongest has sigma(eta) = %.2f, "
-                        "causal.phi_causal = %g), so the causal tree is empty and VACERL pays no bonus until a "
-                        "later round finds one", index, strongest, float(self.ctx.causal.phi_causal))
+                        "causal.phi_causal = %g), so the causal tree is empty and VACERL pays no causal bonus until "
+                        "a later round finds one%s", index, strongest, float(self.ctx.causal.phi_causal),
+                        " (the count bonus pays meanwhile)" if self.pre_tree_on else "")
         return result
 
     def state_dict(self) -> dict:
