@@ -460,6 +460,16 @@ def test_without_the_count_term_every_paying_visit_pays_r_causal():
     assert torch.equal(fresh(td.clone())["next", "intrinsic_reward"], td["next", "intrinsic_reward"])
 
 
+def _method_reward(m, cells):
+    """The reward a method's transform gives a batch of FrozenLake (cell, action) steps, none of them done."""
+    obs = torch.stack([OBS[c] for c, _ in cells])
+    act = torch.tensor([a for _, a in cells])
+    n = len(cells)
+    td = TensorDict({"observation": obs, "action": act,
+                     "next": {"reward": torch.zeros(n, 1), "done": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
+    return m.transform(td)["next", "reward"].squeeze(-1)
+
+
 def test_vacerl_pre_tree_count_pays_every_step_until_a_tree_pays_then_hands_over():
     """exploration.pre_tree=count: before any tree, the reward is the env's plus the SimHash count
     bonus alpha / sqrt(n); a round whose tree has no node under the goal keeps it; the first tree
@@ -474,12 +484,7 @@ def test_vacerl_pre_tree_count_pays_every_step_until_a_tree_pays_then_hands_over
                                       episode_cap=None, scale=1.0), ctx)
 
     def reward(cells):
-        obs = torch.stack([OBS[c] for c, _ in cells])
-        act = torch.tensor([a for _, a in cells])
-        n = len(cells)
-        td = TensorDict({"observation": obs, "action": act,
-                         "next": {"reward": torch.zeros(n, 1), "done": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
-        return m.transform(td)["next", "reward"].squeeze(-1)
+        return _method_reward(m, cells)
 
     walk = [(0, 1), (4, 1), (0, 1)]
     assert reward(walk).tolist() == pytest.approx([0.5, 0.5, 0.5 / math.sqrt(2)])  # a count bonus, no tree
@@ -513,12 +518,7 @@ def test_vacerl_pre_tree_count_idle_pays_again_when_a_later_tree_pays_nothing():
     m = make_exploration(cfg, ctx)
 
     def reward(cells):
-        obs = torch.stack([OBS[c] for c, _ in cells])
-        act = torch.tensor([a for _, a in cells])
-        n = len(cells)
-        td = TensorDict({"observation": obs, "action": act,
-                         "next": {"reward": torch.zeros(n, 1), "done": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
-        return m.transform(td)["next", "reward"].squeeze(-1)
+        return _method_reward(m, cells)
 
     root_only = CausalGraph.from_nodes(fl_step(14, 2)[None], OBS[14][None], torch.tensor([2]),
                                        torch.tensor([float("inf")]), torch.zeros(1, 1, dtype=torch.bool), "exact", 4)
