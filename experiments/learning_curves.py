@@ -18,7 +18,7 @@ import logging
 from pathlib import Path
 
 from omegaconf import OmegaConf
-from table1 import head_commit, method_label  # experiments/ is on sys.path when this runs as a script
+from table1 import head_commit, method_label, tree_heights  # experiments/ is on sys.path when this runs as a script
 
 log = logging.getLogger("learning_curves")
 REPO = Path(__file__).resolve().parent.parent
@@ -47,7 +47,7 @@ def curves(row: str, tags: list[str] | None = None) -> dict[tuple[str, int], tup
             points = [(int(r["frames"]), float(r["eval_return"])) for r in csv.DictReader(f)]
         summary = d / "summary.json"
         finished = summary.exists() and "interrupted" not in json.loads(summary.read_text())
-        label = method_label(cfg)
+        label = method_label(cfg, tree_heights(d))
         if tag and label.startswith("vacerl"):
             label = f"{label} [{tag}]"
         if cfg.task.get("noisy_tv", False):  # any run with the Noisy-TV action is a line of its own (Fig. 2)

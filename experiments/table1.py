@@ -34,7 +34,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from vacerl_rl.aggregate import collect, method_label
+from vacerl_rl.aggregate import collect, method_label, tree_heights
 
 log = logging.getLogger("table1")
 
@@ -87,7 +87,7 @@ def _cells(summaries: list[Path]) -> dict[tuple[str, str, str], list[tuple[int, 
         if s.get("interrupted"):  # a stopped run's summary, not a final value (vacerl_rl.aggregate: unfinished)
             continue
         cfg = OmegaConf.load(p.parent / ".hydra" / "config.yaml")
-        method = method_label(cfg)
+        method = method_label(cfg, tree_heights(p.parent))
         setting = f"n_steps {s['n_steps']}" + (f" × {s['num_envs']} envs" if s.get("num_envs", 1) > 1 else "")
         task = s["task"] + (" Noisy-TV" if s.get("noisy_tv") else "")  # a row of its own (Fig. 2)
         latest[(task, setting, method, s["seed"])] = (s["seed"], 100 * s["eval_return"])

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from vacerl_rl.aggregate import collect, main, method_label, row_label, table
+from vacerl_rl.aggregate import collect, main, method_label, row_label, table, tree_heights
 
 
 def _run(root, name, method, seed, ret=None, status="finished", extra=None, task="FL-4x4", both=None):
@@ -66,9 +66,10 @@ def test_run_directories_given_one_by_one_are_counted(tmp_path, caplog):
 
 def test_vacerl_variants_get_columns_of_their_own():
     base = {"name": "vacerl", "scale": 0.1, "once_per_episode": True, "episode_cap": 0.9, "count_term": True,
-            "pre_tree": "count"}
+            "pre_tree": "count_idle"}
     label = lambda **kw: method_label(OmegaConf.create({"exploration": {**base, **kw}}))  # noqa: E731
     assert label() == "vacerl"
+    assert label(pre_tree="count") == "vacerl pre-count"
     assert label(scale=1.0, once_per_episode=False, episode_cap=None, pre_tree="none") == "vacerl_paper"
     assert label(episode_cap=None) == "vacerl×0.1 1/ep"
     assert label(count_term=False) == "vacerl×0.1 1/ep cap0.9 no count"
@@ -84,6 +85,21 @@ def test_vacerl_variants_get_columns_of_their_own():
     assert (head("none", True), head("none", None), head("attention", False)) == ("none +head", "none", "attention -head")
 
 
+def test_pre_tree_count_and_count_idle_share_a_column_where_they_make_the_same_run(tmp_path):
+    """pre_tree=count and count_idle part only where a tree pays nothing after an earlier one paid: a
+    run of either whose rounds never did is the default's column; one whose rounds did keeps its own."""
+    cfg = lambda pre: OmegaConf.create({"exploration": {"name": "vacerl", **VACERL, "pre_tree": pre}})  # noqa: E731
+    assert method_label(cfg("count"), [0, 2, 6, 9]) == "vacerl"
+    assert method_label(cfg("count"), [1, 0, 0]) == "vacerl pre-count"
+    assert method_label(cfg("count_idle"), [1, 0, 2]) == "vacerl"
+    assert method_label(cfg("count"), None) == "vacerl pre-count"  # no rounds.csv: the config's label
+    assert method_label(cfg("none"), [0, 2]) == "vacerl pre-none"
+    paper = {"name": "vacerl", "scale": 1.0, "once_per_episode": False, "episode_cap": None, "pre_tree": "count"}
+    assert method_label(OmegaConf.create({"exploration": paper}), [1, 2]) == "vacerl_paper pre-count"
+    (tmp_path / "rounds.csv").write_text("round,frames,height,tree_nodes\n0,100,1,2\n1,200,0,1\n")
+    assert tree_heights(tmp_path) == [1, 0] and tree_heights(tmp_path / "nowhere") is None
+
+
 def test_no_runs_is_an_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="no such directory"):
         collect([tmp_path / "nowhere"])
@@ -92,7 +108,7 @@ def test_no_runs_is_an_error(tmp_path):
         main([str(tmp_path / "empty"), "--out", str(tmp_path / "x")])
 
 
-VACERL = {"scale": 0.1, "once_per_episode": True, "episode_cap": 0.9, "pre_tree": "count"}  # the defaults' keys
+VACERL = {"scale": 0.1, "once_per_episode": True, "episode_cap": 0.9, "pre_tree": "count_idle"}  # the defaults' keys
 
 
 def _scores(seed, n, p):

@@ -40,6 +40,7 @@ import re
 import statistics
 import sys
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,7 +49,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from vacerl_rl.stats import DEFAULT_REPS, MIN_SEEDS, Estimate, improvement, iqm_interval, performance_profiles
 
-__all__ = ["Run", "Cell", "collect", "parse_score", "score_title", "method_label", "row_label", "cells",
+__all__ = ["Run", "Cell", "collect", "parse_score", "score_title", "method_label", "idle_switch_fires",
+           "tree_heights", "row_label", "cells",
            "improvements", "overall", "table", "write", "main"]
 
 log = logging.getLogger(__name__)
@@ -70,11 +72,14 @@ SCORE_TITLES = {"final": "final evaluation return", "mean": "mean evaluation ret
 TITLES = {"none": "PPO", "count": "Count", "rnd": "RND", "attention": "ATTENTION", "cai": "CAI", "vacerl": "VACERL"}
 
 
-def method_label(cfg: DictConfig) -> str:
+def method_label(cfg: DictConfig, heights: Sequence[int] | None = None) -> str:
     """The column of a run: its exploration name, with VACERL's reward variant when it is not the
     default bounded one (``vacerl_paper``: Eq. 5-6 as written; ``vacerl×s``, ``1/ep``, ``capc`` otherwise),
-    `` pre-none`` / `` pre-count`` where ``exploration.pre_tree`` is not the variant's default (``count``;
-    ``none`` for ``vacerl_paper``, and for a run made before the key existed), `` strat-structural`` / `` strat-both`` with
+    `` pre-none`` / `` pre-count`` / `` pre-count_idle`` where ``exploration.pre_tree`` is not the variant's
+    default (``count_idle``; ``none`` for ``vacerl_paper``, and for a run made before the key existed): given
+    the run's tree ``heights`` (one a round, :func:`tree_heights`), ``count`` and ``count_idle`` are one
+    column where they make the same run (no tree pays nothing after an earlier one paid,
+    :func:`idle_switch_fires`), `` strat-structural`` / `` strat-both`` with
     ``causal.scm_stratify`` set for a method with rounds, and `` +head`` / `` -head`` when
     ``schedule.random_head`` was set (``none +head``: PPO alone with the
     random head phase of the methods with rounds); ``attention no count`` for ATTENTION without its
@@ -85,11 +90,39 @@ def method_label(cfg: DictConfig) -> str:
     head = cfg.get("schedule", {}).get("random_head", None)
     reward = _reward_label(cfg)
     pre = cfg.exploration.get("pre_tree", "none") if str(cfg.exploration.name) == "vacerl" else None
-    pre_default = "none" if reward == "vacerl_paper" else "count"
+    pre_default = "none" if reward == "vacerl_paper" else "count_idle"
+    if {pre, pre_default} <= {"count", "count_idle"} and heights is not None and not idle_switch_fires(heights):
+        pre = pre_default
     strat = (cfg.get("causal", {}).get("scm_stratify", "none")
              if str(cfg.exploration.name) in ("vacerl", "attention") else "none")
     return (reward + ("" if pre in (None, pre_default) else f" pre-{pre}") + ("" if strat == "none" else f" strat-{strat}")
             + ("" if head is None else " +head" if head else " -head"))
+
+
+def idle_switch_fires(heights: Sequence[int]) -> bool:
+    """Whether ``exploration.pre_tree=count`` and ``count_idle`` part in a run whose discovery rounds
+    gave trees of these heights: only where a tree pays nothing (height 0) after an earlier one paid.
+
+    Examples:
+        >>> idle_switch_fires([0, 2, 3]), idle_switch_fires([1, 0, 2]), idle_switch_fires([])
+        (False, True, False)
+    """
+    paid = False
+    for h in heights:
+        if h > 0:
+            paid = True
+        elif paid:
+            return True
+    return False
+
+
+def tree_heights(run: Path) -> list[int] | None:
+    """The tree height of each discovery round of a run directory (its ``rounds.csv``); None without one."""
+    path = Path(run) / "rounds.csv"
+    if not path.exists():
+        return None
+    with open(path) as f:
+        return [int(float(r["height"])) for r in csv.DictReader(f) if r.get("height") not in (None, "")]
 
 
 def _reward_label(cfg: DictConfig) -> str:
@@ -214,7 +247,7 @@ def _read_run(path: Path, score: str = "final") -> Run:
             evals = _evaluations(rows, greedy)
             returns = {k: float(np.mean(evals[k][-last:] if last else evals[k])) if evals.get(k) else v
                        for k, v in returns.items()}
-    return Run(path, row_label(cfg), method_label(cfg), int(cfg.seed), status, value, curve, s, returns, cfg)
+    return Run(path, row_label(cfg), method_label(cfg, tree_heights(path)), int(cfg.seed), status, value, curve, s, returns, cfg)
 
 
 _ABSENT = object()

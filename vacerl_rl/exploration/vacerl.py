@@ -17,9 +17,10 @@ from vacerl_rl.transforms import AddIntrinsicReward, CausalRewardTransform, Caus
 
 __all__ = ["VACERLConfig", "VACERLExploration", "PRE_TREE", "PRE_TREE_KEY"]
 
-#: how VACERL explores while no tree pays: ``none`` (the paper: the env's reward alone), ``count`` (the
-#: Count baseline's SimHash bonus over every step until the first paying tree, handed over to the causal
-#: reward for good) or ``count_idle`` (that bonus in every round whose tree pays nothing, later ones too)
+#: how VACERL explores while no tree pays: ``count_idle`` (the default: the Count baseline's SimHash bonus
+#: over every step in every round whose tree pays nothing, before the first paying tree and after it),
+#: ``count`` (that bonus until the first paying tree, handed over to the causal reward for good) or
+#: ``none`` (the paper: the env's reward alone)
 PRE_TREE = ("none", "count", "count_idle")
 #: where the pre-tree bonus is written (beside the causal ``intrinsic_reward``)
 PRE_TREE_KEY = "pre_tree_reward"
@@ -45,12 +46,12 @@ class VACERLConfig(ExplorationConfig):
         subgoal_fraction: with ``algo=hac``, the share of the upper levels' random subgoals drawn
             from the causal tree (Eq. 7; 0.5 and 0.7 in the paper); the reward settings, ``pre_tree``
             among them, then do not apply (HAC's random subgoals explore until a tree).
-        pre_tree: what rewards exploration before the first tree that pays (one with a node under
-            the goal step): ``count``, the Count baseline's bonus ``pre_tree_alpha / sqrt(n)`` over
-            every step, off from the round whose tree pays on; ``count_idle``, the same bonus off
-            while a round's tree pays and on again from a round whose tree pays nothing (a later
-            round's stage can find no parent of the goal where an earlier one did); or ``none``, the paper's (no node, no
-            bonus; docs/design.md, "The reward").
+        pre_tree: what rewards exploration while no tree pays (a tree pays with a node under the
+            goal step): ``count_idle``, the Count baseline's bonus ``pre_tree_alpha / sqrt(n)`` over
+            every step, off while a round's tree pays and on again from a round whose tree pays
+            nothing (a later round's stage can find no parent of the goal where an earlier one did);
+            ``count``, the same bonus off for good from the first paying tree; or ``none``, the
+            paper's (no node, no bonus; docs/design.md, "The reward").
         pre_tree_alpha: the scale of that count bonus (the Count baseline's 0.001).
     """
 
@@ -62,7 +63,7 @@ class VACERLConfig(ExplorationConfig):
     episode_cap: Optional[float] = 0.9
     count_term: bool = True
     subgoal_fraction: float = 0.5
-    pre_tree: str = "count"
+    pre_tree: str = "count_idle"
     pre_tree_alpha: float = 0.001
 
     def __post_init__(self) -> None:
