@@ -1,0 +1,3 @@
+- seed=2
+- exploration.pre_tree=count_idle
+- logger.progress=false

@@ -1,0 +1,3 @@
+- seed=5
+- exploration.pre_tree=count_idle
+- logger.progress=false

@@ -1,0 +1,6 @@
+- experiment=table1/fl4x4
+- algo=ppo
+- exploration=vacerl
+- seed=0
+- logger.progress=False
+- exploration.pre_tree=count_idle

@@ -1,0 +1,6 @@
+- experiment=table1/fl8x8
+- algo=ppo
+- exploration=vacerl
+- seed=8
+- logger.progress=False
+- exploration.pre_tree=count_idle
