@@ -1,0 +1,9 @@
+- experiment=table1/mg1
+- exploration=vacerl
+- exploration.pre_tree=count_idle
+- seed=4
+- algo.num_envs=16
+- algo.n_steps=128
+- eval.every=50000
+- checkpoint.every=50000
+- logger.progress=false
