@@ -94,6 +94,8 @@ def test_pre_tree_count_and_count_idle_share_a_column_where_they_make_the_same_r
     assert method_label(cfg("count_idle"), [1, 0, 2]) == "vacerl"
     assert method_label(cfg("count"), None) == "vacerl pre-count"  # no rounds.csv: the config's label
     assert method_label(cfg("none"), [0, 2]) == "vacerl pre-none"
+    hac = OmegaConf.create({"exploration": {"name": "vacerl", **VACERL, "pre_tree": "count"}, "algo": {"name": "hac"}})
+    assert method_label(hac, [1, 0]) == "vacerl"  # HAC takes no intrinsic reward: pre_tree does not apply
     paper = {"name": "vacerl", "scale": 1.0, "once_per_episode": False, "episode_cap": None, "pre_tree": "count"}
     assert method_label(OmegaConf.create({"exploration": paper}), [1, 2]) == "vacerl_paper pre-count"
     (tmp_path / "rounds.csv").write_text("round,frames,height,tree_nodes\n0,100,1,2\n1,200,0,1\n")
