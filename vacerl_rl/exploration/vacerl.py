@@ -92,7 +92,7 @@ class VACERLExploration(DiscoveryMethod):
     def __init__(self, cfg: VACERLConfig, ctx: RunContext) -> None:
         super().__init__(cfg, ctx)
         self.bonus = self.pre_tree = None
-        #: whether the pre-tree count bonus still pays (until a round's tree does; never with HAC)
+        #: whether the count bonus pays now (while the latest tree pays nothing, or before any; never with HAC)
         self.pre_tree_on = cfg.pre_tree in ("count", "count_idle") and ctx.goal_space is None
         if ctx.goal_space is not None:
             gs = ctx.goal_space
