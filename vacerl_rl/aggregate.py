@@ -79,7 +79,8 @@ def method_label(cfg: DictConfig, heights: Sequence[int] | None = None) -> str:
     default (``count_idle``; ``none`` for ``vacerl_paper``, and for a run made before the key existed): given
     the run's tree ``heights`` (one a round, :func:`tree_heights`), ``count`` and ``count_idle`` are one
     column where they make the same run (no tree pays nothing after an earlier one paid,
-    :func:`idle_switch_fires`; none with ``algo=hac``, which takes no intrinsic reward), `` strat-structural`` / `` strat-both`` with
+    :func:`idle_switch_fires`; no suffix with ``algo=hac``, which takes no intrinsic reward),
+    `` strat-structural`` / `` strat-both`` with
     ``causal.scm_stratify`` set for a method with rounds, and `` +head`` / `` -head`` when
     ``schedule.random_head`` was set (``none +head``: PPO alone with the
     random head phase of the methods with rounds); ``attention no count`` for ATTENTION without its
@@ -90,7 +91,7 @@ def method_label(cfg: DictConfig, heights: Sequence[int] | None = None) -> str:
     head = cfg.get("schedule", {}).get("random_head", None)
     reward = _reward_label(cfg)
     pre = (cfg.exploration.get("pre_tree", "none")  # HAC takes no intrinsic reward: pre_tree does not apply
-           if str(cfg.exploration.name) == "vacerl" and cfg.get("algo", {}).get("name") not in GREEDY_ALGOS else None)
+           if str(cfg.exploration.name) == "vacerl" and cfg.get("algo", {}).get("name") != "hac" else None)
     pre_default = "none" if reward == "vacerl_paper" else "count_idle"
     if {pre, pre_default} <= {"count", "count_idle"} and heights is not None and not idle_switch_fires(heights):
         pre = pre_default
