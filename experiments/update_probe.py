@@ -82,7 +82,7 @@ def _restored(checkpoint: Path, algo: dict | None):
         raise SystemExit(f"{checkpoint}: no such checkpoint file (a run directory's checkpoint.pt)")
     state = torch.load(checkpoint, weights_only=False, map_location="cpu")
     if state["cfg"]["algo"]["name"] != "ppo":
-        raise SystemExit(f"{checkpoint}: a run of algo={state['cfg']['algo']['name']}; the probe measures PPO updates")
+        raise SystemExit(f"{checkpoint}: a run of algo={state['cfg']['algo']['name']}; the probes rebuild PPO runs only")
     with tempfile.TemporaryDirectory() as tmp:
         run_dir = Path(tmp) / "run"
         run_dir.mkdir()
