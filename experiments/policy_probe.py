@@ -139,8 +139,22 @@ def probe(checkpoint: Path, episodes: int = 50, num_envs: int = 10, window: int 
 
 
 def _cycle_text(cycle: tuple[int, ...], names: list[str]) -> str:
-    counts = collections.Counter(names[a] if a < len(names) else str(a) for a in cycle)
-    return " ".join(f"{name}×{k}" if k > 1 else name for name, k in counts.items())
+    """One period's actions, from the rotation that reads first (``left right`` and ``right left`` are one loop),
+    repeats run-length coded.
+
+    Examples:
+        >>> _cycle_text((2, 0, 0), ["left", "down", "right"])
+        'left×2 right'
+    """
+    labels = [names[a] if a < len(names) else str(a) for a in cycle]
+    labels = min(labels[i:] + labels[:i] for i in range(len(labels)))
+    runs: list[list] = []
+    for label in labels:
+        if runs and runs[-1][0] == label:
+            runs[-1][1] += 1
+        else:
+            runs.append([label, 1])
+    return " ".join(f"{label}×{k}" if k > 1 else label for label, k in runs)
 
 
 def _summary(traces: list[EpisodeTrace]) -> dict:
@@ -180,6 +194,12 @@ def write(results: list[dict], out: Path, argv: list[str], episodes: int, window
             cycles = collections.Counter(_cycle_text(t.cycle, r["actions"]) for t in r[mode] if t.period)
             if cycles:
                 loops.append(f"- `{r['run']}` {mode}: " + "; ".join(f"{c} ({k} episode{'s' * (k > 1)})" for c, k in cycles.most_common()))
+    overall = []
+    for mode in ("greedy", "sampled"):
+        traces = [t for r in results for t in r[mode]]
+        failed = [t for t in traces if not t.success]
+        overall.append(f"- {mode}: {len(failed)} of {len(traces)} episodes fail, {sum(t.cut for t in failed)} of them cut "
+                       f"at the limit, {sum(t.period is not None for t in failed)} of them in a loop")
     command = "python experiments/policy_probe.py " + " ".join(argv)
     text = [f"# Policy probe: {episodes} evaluation episodes per run, greedy and sampled", "",
             f"Command: `{command}`", f"Commit: {_commit()} (the probe); each run's own code made its checkpoint", "",
@@ -187,7 +207,7 @@ def write(results: list[dict], out: Path, argv: list[str], episodes: int, window
             f"(the episodes of its first evaluation). \"Cut at the limit\": episodes that ran to the task's time limit "
             f"without success; \"in a loop\": of those, the ones whose last {window} (observation, action) pairs repeat "
             f"with a period of at most {MAX_PERIOD}. \"P(action taken)\": the policy's mean probability of the action "
-            "it took, over the episode's steps.", "", *rows, "", "Loops (one period's actions):", "",
+            "it took, over the episode's steps.", "", *rows, "", "Over all runs:", "", *overall, "", "Loops (one period's actions):", "",
             *(loops or ["- none"]), ""]
     out.with_suffix(".md").write_text("\n".join(text))
     with out.with_suffix(".csv").open("w", newline="") as f:

@@ -41,6 +41,7 @@ def test_the_probe_plays_the_evaluation_episodes_and_finds_the_greedy_loops(tmp_
     policy_probe.write([result], tmp_path / "probe", [str(ckpt)], 6, 20)
     md = (tmp_path / "probe.md").read_text()
     assert "Command: `python experiments/policy_probe.py" in md and "| `run` | FL-4x4 | count | 0 | 1,024 | greedy |" in md
+    assert "- greedy: " in md and " of 6 episodes fail, " in md
     assert len((tmp_path / "probe.csv").read_text().splitlines()) == 1 + 12
     assert _digest(tmp_path / "run") == before  # no file of the run changed, none was added
     with pytest.raises(SystemExit):
