@@ -1,0 +1,6 @@
+- experiment=table1/fl4x4
+- algo=ppo
+- exploration=vacerl
+- schedule.random_head=false
+- seed=6
+- logger.progress=false

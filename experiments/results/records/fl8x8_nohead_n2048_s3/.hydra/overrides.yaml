@@ -1,0 +1,6 @@
+- experiment=table1/fl8x8
+- algo=ppo
+- exploration=vacerl
+- schedule.random_head=false
+- seed=3
+- logger.progress=false
