@@ -25,7 +25,6 @@ import csv
 import dataclasses
 import hashlib
 import logging
-import subprocess
 import sys
 from pathlib import Path
 
@@ -34,11 +33,11 @@ from torchrl.envs import ExplorationType, set_exploration_type
 
 from vacerl_rl.agents import EVAL_SEED_OFFSET
 
-from update_probe import _restored  # experiments/ is on sys.path when this runs as a script  # isort: skip
+from table1 import head_commit  # experiments/ is on sys.path when this runs as a script  # isort: skip
+from update_probe import _restored  # isort: skip
 
 log = logging.getLogger("policy_probe")
 
-REPO = Path(__file__).resolve().parent.parent
 #: the longest cycle of (observation, action) pairs counted as a loop
 MAX_PERIOD = 16
 
@@ -85,7 +84,6 @@ def play(agent, episodes: int, deterministic: bool, num_envs: int, window: int) 
     fixed quota as :func:`~vacerl_rl.evaluation.evaluate_policy` splits them."""
     n = min(num_envs, episodes)
     env = agent._make_env(agent.conf.seed + EVAL_SEED_OFFSET, n)
-    net = agent.actor.module[0].module
     quota = [episodes // n + (i < episodes % n) for i in range(n)]
     ended = [0] * n
     pairs: list[list[tuple[bytes, int]]] = [[] for _ in range(n)]
@@ -102,8 +100,8 @@ def play(agent, episodes: int, deterministic: bool, num_envs: int, window: int) 
                 td, root = env.step_and_maybe_reset(agent.actor(td))
                 action = td["action"]
                 action = action.argmax(-1) if action.dim() > 1 else action.reshape(n)
-                p = torch.softmax(net(obs.reshape(n, *agent.obs_shape)), -1)
-                chosen = p.gather(-1, action.reshape(n, 1)).reshape(n)
+                # the logits the actor wrote for this step
+                chosen = torch.softmax(td["logits"].reshape(n, -1), -1).gather(-1, action.reshape(n, 1)).reshape(n)
                 nxt = td["next"]
                 done, success = nxt["done"].reshape(n), nxt["success"].reshape(n)
                 for i in range(n):
@@ -171,14 +169,6 @@ def line(result: dict, mode: str) -> str:
             f"loop), mean length {s['length']:.0f}, mean probability of the action taken {s['chosen_prob']:.2f}")
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def write(results: list[dict], out: Path, argv: list[str], episodes: int, window: int) -> None:
     """``<out>.md`` and ``<out>.csv`` of ``results``."""
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -202,7 +192,7 @@ def write(results: list[dict], out: Path, argv: list[str], episodes: int, window
                        f"at the limit, {sum(t.period is not None for t in failed)} of them in a loop")
     command = "python experiments/policy_probe.py " + " ".join(argv)
     text = [f"# Policy probe: {episodes} evaluation episodes per run, greedy and sampled", "",
-            f"Command: `{command}`", f"Commit: {_commit()} (the probe); each run's own code made its checkpoint", "",
+            f"Command: `{command}`", f"Commit: {head_commit()} (the probe); each run's own code made its checkpoint", "",
             "Each run rebuilt from its final checkpoint, its policy played on new evaluation envs seeded as the run's "
             f"(the episodes of its first evaluation). \"Cut at the limit\": episodes that ran to the task's time limit "
             f"without success; \"in a loop\": of those, the ones whose last {window} (observation, action) pairs repeat "
