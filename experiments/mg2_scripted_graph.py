@@ -1,6 +1,7 @@
 """Causal discovery on MG-2: scripted successful episodes and random failed ones, through the whole stage.
 
     python experiments/mg2_scripted_graph.py                       # 20 successes, 20 failures, M 70
+    python experiments/mg2_scripted_graph.py --steps observation   # steps as views, matched by cosine
     python experiments/mg2_scripted_graph.py --episodes 10 --failures 10 --T 2 --F_s 200 --Q_s 200
 
 Writes ``mg2_scripted_graph.{json,dot,png}`` (the tree drawn with MiniGrid's tiles) and
@@ -18,13 +19,16 @@ import torch
 import yaml
 
 from vacerl_rl.causal import CausalDiscovery, CausalDiscoveryConfig
-from vacerl_rl.envs import MINIGRID_ACTIONS
+from vacerl_rl.causal.steps import SIM_MODES, STEP_INPUTS
+from vacerl_rl.envs import MINIGRID_ACTIONS, TASKS
 from vacerl_rl.testing.scripted import random_episodes, scripted_episodes, with_failures
 
 from table1 import head_commit  # experiments/ is on sys.path when this runs as a script  # isort: skip
 
 log = logging.getLogger("mg2_scripted_graph")
 
+#: the task whose default steps the script uses (``causal.step_input`` and ``causal.mode`` unset)
+TASK = TASKS["MG-2"]
 #: MiniGrid's object indices (minigrid.core.constants.OBJECT_TO_IDX)
 OBJECTS = {1: "empty", 2: "wall", 4: "door", 5: "key", 6: "ball", 7: "box"}
 #: the task's key steps: (action, object in front of the agent)
@@ -96,10 +100,11 @@ def main() -> None:
     p.add_argument("--scm-hidden", type=int, default=None, help="causal.scm_hidden (default: the config's)")
     p.add_argument("--empty-parents", default=None, choices=["marginal", "learned"],
                    help="causal.empty_parents (default: the config's)")
-    p.add_argument("--delta", action="store_true",
-                   help="causal.step_input=delta: steps as what the action changed, the next view minus this one")
-    p.add_argument("--mode", default="obs_cos", choices=["exact", "obs_cos", "step_cos"],
-                   help="causal.mode, how steps are matched (MiniGrid's default: obs_cos)")
+    p.add_argument("--steps", default=TASK.step_input, choices=list(STEP_INPUTS),
+                   help="causal.step_input: delta, what the action changed (the next view minus this one), "
+                        f"or observation, the view (MiniGrid's default: {TASK.step_input})")
+    p.add_argument("--mode", default=None, choices=list(SIM_MODES),
+                   help="causal.mode, how steps are matched (MiniGrid's default: exact for delta, obs_cos for views)")
     p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
                    help="further causal settings (YAML values: --set min_contrast_z=2 contrast_context=true)")
     p.add_argument("--stem", default=None, help="the output files' name (default: from --delta and --mode)")
@@ -114,16 +119,18 @@ def main() -> None:
     options = {k: v for k, v in (("scm_hidden", args.scm_hidden), ("empty_parents", args.empty_parents))
                if v is not None}
     options.update(extra)
+    default_mode = TASK.step_match_for(args.steps)
+    args.mode = args.mode or default_mode
+    args.delta = args.steps == "delta"
     cfg = CausalDiscoveryConfig(M=args.M, mode=args.mode, T=args.T, F_s=args.F_s, Q_s=args.Q_s,
-                                action_names=list(MINIGRID_ACTIONS),
-                                step_input="delta" if args.delta else "observation", **options)
+                                action_names=list(MINIGRID_ACTIONS), step_input=args.steps, **options)
     cd = CausalDiscovery(cfg, n_actions=len(MINIGRID_ACTIONS), seed=args.seed)
     cd(eps)
     g = cd.graph
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = args.stem or ("mg2_scripted_graph_delta" if args.delta else "mg2_scripted_graph") + (
-        f"_{args.mode}" if args.mode != "obs_cos" else "")
+    stem = args.stem or "mg2_scripted_graph" + ("" if args.steps == TASK.step_input else f"_{args.steps}") + (
+        f"_{args.mode}" if args.mode != default_mode else "")
     g.save(out / f"{stem}.json")
     (out / f"{stem}.dot").write_text(g.to_dot())
     g.draw(out / f"{stem}.png")
@@ -138,7 +145,7 @@ def main() -> None:
            + (f" --failure-seed {args.failure_seed}" if args.failure_seed != 1000 else "")
            + (f" --scm-hidden {args.scm_hidden}" if args.scm_hidden is not None else "")
            + (f" --empty-parents {args.empty_parents}" if args.empty_parents is not None else "")
-           + (" --delta" if args.delta else "") + (f" --mode {args.mode}" if args.mode != "obs_cos" else "") + (f" --set {' '.join(args.set)}" if args.set else "") + (f" --stem {args.stem}" if args.stem else "")
+           + (f" --steps {args.steps}" if args.steps != TASK.step_input else "") + (f" --mode {args.mode}" if args.mode != default_mode else "") + (f" --set {' '.join(args.set)}" if args.set else "") + (f" --stem {args.stem}" if args.stem else "")
            + (f" --out {args.out}" if args.out != "experiments/results" else ""))
     info = cd.last_info
     lines = ["# MG-2: the graph of scripted successes and random failures", "", f"Command: `{cmd}`",

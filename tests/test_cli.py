@@ -8,6 +8,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 from vacerl_rl.loop import code_commit
@@ -175,6 +176,22 @@ def test_defaults_follow_the_paper():
     assert stage.explain_away is None
     delta = _compose(["task=MG-2", "causal=delta"]).causal  # steps as what the action changed
     assert delta.step_input == "delta" and delta.mode == "exact" and delta.score == "support_contrast"
+
+
+@pytest.mark.parametrize("overrides, steps", [
+    (["task=MG-2"], ("delta", "exact")),  # MiniGrid: what the action changed, matched exactly
+    (["task=MG-2", "causal.step_input=observation"], ("observation", "obs_cos")),
+    (["task=MG-2", "causal=paper"], ("observation", "obs_cos")),  # the paper's (o, a)
+    (["task=MG-2", "causal.mode=obs_cos"], ("delta", "obs_cos")),
+    (["task=MH-1"], ("observation", "obs_cos")),
+    (["task=FL-4x4"], ("observation", "exact")),
+    (["task=FetchReach"], ("observation", "step_cos")),
+])
+def test_the_stage_takes_the_tasks_steps_where_the_config_leaves_them_unset(overrides, steps):
+    from vacerl_rl.envs import TASKS
+    cfg = _compose(overrides)
+    resolved = TASKS[cfg.task.id].steps_config(OmegaConf.to_object(cfg.causal))
+    assert (resolved.step_input, resolved.mode) == steps
 
 
 def test_every_config_file_ships_in_the_wheel():

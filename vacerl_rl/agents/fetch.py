@@ -62,12 +62,12 @@ class FetchAgent(Agent):
 
     def run_context(self) -> RunContext:
         """The stage compares continuous steps by the task's ``step_match`` (``step_cos``) unless
-        ``causal.mode`` says otherwise."""
+        ``causal.mode`` says otherwise (:meth:`~vacerl_rl.envs.TaskSpec.steps_config`)."""
         conf, causal = self.conf, self.conf.causal
         obs_dim = int(self.env.observation_spec["observation"].shape[-1])
         return RunContext(obs_kind="goal", obs_shape=(obs_dim,), n_actions=None, max_steps=self.max_steps,
                           seed=conf.seed, generator=self.generator,
-                          causal=dataclasses.replace(causal, mode=causal.mode or self.spec.step_match),
+                          causal=self.spec.steps_config(causal),
                           schedule=conf.schedule, minibatch=int(conf.algo.batch_size), goal_space=self.goal_space)
 
     def collect(self) -> TensorDictBase:

@@ -121,15 +121,14 @@ class PPOAgent(Agent):
         return make_env(self.conf.task.id, seed=seed, num_envs=num_envs, **self._env_kwargs())
 
     def run_context(self) -> RunContext:
-        """The stage's ``mode`` defaults to the task's (:attr:`~vacerl_rl.envs.TaskSpec.step_match`)
-        and its ``action_names`` to the task's labels."""
+        """The stage's ``step_input`` and ``mode`` default to the task's
+        (:meth:`~vacerl_rl.envs.TaskSpec.steps_config`) and its ``action_names`` to the task's labels."""
         conf = self.conf
         causal = conf.causal
         names = list(causal.action_names) or task_action_names(self.spec.family, self.n_actions, conf.task.noisy_tv)
         return RunContext(obs_kind=self.obs_kind, obs_shape=self.obs_shape, n_actions=self.n_actions,
                           max_steps=self.max_steps, seed=conf.seed, generator=self.generator,
-                          causal=dataclasses.replace(causal, mode=causal.mode or self.spec.step_match,
-                                                     action_names=names),
+                          causal=dataclasses.replace(self.spec.steps_config(causal), action_names=names),
                           schedule=conf.schedule, minibatch=self.cfg.batch_size)
 
     def attach(self, exploration: ExplorationMethod) -> None:

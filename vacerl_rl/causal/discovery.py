@@ -120,8 +120,8 @@ class CausalDiscovery(TensorDictModuleBase):
     def __init__(self, cfg: CausalDiscoveryConfig, n_actions: int | None, seed: int = 0) -> None:
         super().__init__()
         cfg.__post_init__()  # the checks again, for a config changed after it was built
-        if cfg.mode is None:
-            cfg = replace(cfg, mode="exact")
+        if cfg.mode is None or cfg.step_input is None:
+            cfg = replace(cfg, mode=cfg.mode or "exact", step_input=cfg.step_input or "observation")
         self.cfg = cfg
         self.n_actions = n_actions
         self.seed = int(seed)

@@ -35,8 +35,8 @@ class StepsConfig:
 
     Attributes:
         phi_sim: cosine threshold of ``is_sim``.
-        mode: ``"exact" | "obs_cos" | "step_cos"`` (see above); ``None``: the task's
-            (:attr:`vacerl_rl.envs.TaskSpec.step_match`) when ``vacerl-train`` builds the stage,
+        mode: ``"exact" | "obs_cos" | "step_cos"`` (see above); ``None``: the task's for its
+            steps (:meth:`vacerl_rl.envs.TaskSpec.step_match_for`) when ``vacerl-train`` builds the stage,
             ``exact`` for a stage built directly.
         encode_above: observations with more values than this (MiniHack pixels) are encoded by a
             fixed random projection to ``encode_dim`` values (docs/design.md, "Steps"); the graph
@@ -55,6 +55,9 @@ class StepsConfig:
             picked up in any cell of an egocentric view) has one delta but many views
             (docs/design.md, "Steps"). The graph records the choice, so the transforms build the
             same vectors; its ``obs`` holds the view ``o_t`` of each node's first occurrence.
+            ``None``: the task's (:attr:`vacerl_rl.envs.TaskSpec.step_input`: ``"delta"`` on
+            MiniGrid) when ``vacerl-train`` builds the stage, ``"observation"`` for a stage built
+            directly.
     """
 
     phi_sim: float = 0.9
@@ -63,14 +66,15 @@ class StepsConfig:
     encode_dim: int = 128
     whiten: Optional[bool] = None
     action_names: List[str] = field(default_factory=list)
-    step_input: str = "observation"
+    step_input: Optional[str] = None
 
     def __post_init__(self) -> None:
         self.check_steps()
 
     def check_steps(self) -> None:
         """Raises a ``ValueError`` naming the first out-of-range field."""
-        check_choice("causal.step_input", self.step_input, STEP_INPUTS)
+        if self.step_input is not None:
+            check_choice("causal.step_input", self.step_input, STEP_INPUTS)
         check("causal.phi_sim", self.phi_sim, 0.0 < self.phi_sim < 1.0, "a number in (0, 1)")
         if self.mode is not None:
             check_choice("causal.mode", self.mode, SIM_MODES)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 
 import gymnasium as gym
@@ -30,7 +30,7 @@ from vacerl_rl.envs.wrappers import (
     SymbolCodes,
 )
 
-__all__ = ["TaskSpec", "TASKS", "make_env", "make_gym_env", "MINIGRID_ACTIONS", "ACTION_NAMES", "task_action_names"]
+__all__ = ["TaskSpec", "TASKS", "STEP_MATCH", "DELTA_FAMILIES", "make_env", "make_gym_env", "MINIGRID_ACTIONS", "ACTION_NAMES", "task_action_names"]
 
 MINIGRID_ACTIONS = ("left", "right", "forward", "pickup", "drop", "toggle")
 #: labels of each task family's discrete actions, for the graph drawings (Noisy-TV's added by
@@ -45,6 +45,10 @@ ACTION_NAMES = {
 #: cosine of the observations under the same action, Fetch's continuous steps by the cosine of the
 #: whole step vectors
 STEP_MATCH = {"frozenlake": "exact", "minigrid": "obs_cos", "minihack": "obs_cos", "fetch": "step_cos"}
+#: families whose steps are what the action changed (``o_{t+1} - o_t``), matched exactly, when
+#: ``causal.step_input`` is unset (docs/design.md, "Steps"): one act seen from different cells of
+#: MiniGrid's egocentric view is one step
+DELTA_FAMILIES = ("minigrid",)
 #: MiniHack's symbolic observations (NLE ids per map cell), observed through :class:`SymbolCodes`
 MINIHACK_SYMBOLIC_KEYS = ("glyphs", "glyphs_crop", "chars", "chars_crop", "colors", "colors_crop",
                           "specials", "specials_crop")
@@ -76,9 +80,31 @@ class TaskSpec:
         return self.family != "fetch"
 
     @property
+    def step_input(self) -> str:
+        """The discovery stage's ``causal.step_input`` for this task when the config leaves it unset."""
+        return "delta" if self.family in DELTA_FAMILIES else "observation"
+
+    @property
     def step_match(self) -> str:
-        """The discovery stage's ``causal.mode`` for this task when the config leaves it unset."""
-        return STEP_MATCH[self.family]
+        """The discovery stage's ``causal.mode`` for this task when the config leaves both unset."""
+        return self.step_match_for(self.step_input)
+
+    def step_match_for(self, step_input: str) -> str:
+        """The discovery stage's ``causal.mode`` for this task's steps made from ``step_input`` when
+        the config leaves it unset: a family's view differences exactly, its observations as
+        :data:`STEP_MATCH` says.
+
+        Examples:
+            >>> TASKS["MG-2"].step_match, TASKS["MG-2"].step_match_for("observation"), TASKS["FL-4x4"].step_match
+            ('exact', 'obs_cos', 'exact')
+        """
+        return "exact" if step_input == "delta" and self.family in DELTA_FAMILIES else STEP_MATCH[self.family]
+
+    def steps_config(self, causal):
+        """``causal`` (a :class:`~vacerl_rl.causal.CausalDiscoveryConfig`) with its unset
+        ``step_input`` and ``mode`` set to this task's."""
+        step_input = causal.step_input or self.step_input
+        return replace(causal, step_input=step_input, mode=causal.mode or self.step_match_for(step_input))
 
     def obs_kind_for(self, minihack_obs_key: str = "glyphs_crop") -> str:
         """:attr:`obs_kind` with MiniHack's observation key: ``"grid"`` for a symbolic key
