@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from vacerl_rl.envs import TASKS
 from vacerl_rl.stats import DEFAULT_REPS, MIN_SEEDS, Estimate, improvement, iqm_interval, performance_profiles
 
 __all__ = ["Run", "Cell", "collect", "parse_score", "score_title", "method_label", "idle_switch_fires",
@@ -81,7 +82,8 @@ def method_label(cfg: DictConfig, heights: Sequence[int] | None = None) -> str:
     column where they make the same run (no tree pays nothing after an earlier one paid,
     :func:`idle_switch_fires`; no suffix with ``algo=hac``, which takes no intrinsic reward),
     `` strat-structural`` / `` strat-both`` with
-    ``causal.scm_stratify`` set for a method with rounds, and `` +head`` / `` -head`` when
+    ``causal.scm_stratify`` set for a method with rounds, `` views`` / `` delta`` where its steps are
+    not the task's default (:func:`_steps_label`), and `` +head`` / `` -head`` when
     ``schedule.random_head`` was set (``none +head``: PPO alone with the
     random head phase of the methods with rounds); ``attention no count`` for ATTENTION without its
     count term (the paper's Phase 2 ablation).
@@ -95,10 +97,28 @@ def method_label(cfg: DictConfig, heights: Sequence[int] | None = None) -> str:
     pre_default = "none" if reward == "vacerl_paper" else "count_idle"
     if {pre, pre_default} <= {"count", "count_idle"} and heights is not None and not idle_switch_fires(heights):
         pre = pre_default
-    strat = (cfg.get("causal", {}).get("scm_stratify", "none")
-             if str(cfg.exploration.name) in ("vacerl", "attention") else "none")
+    staged = str(cfg.exploration.name) in ("vacerl", "attention")
+    strat = cfg.get("causal", {}).get("scm_stratify", "none") if staged else "none"
+    steps = _steps_label(cfg) if staged else ""
     return (reward + ("" if pre in (None, pre_default) else f" pre-{pre}") + ("" if strat == "none" else f" strat-{strat}")
-            + ("" if head is None else " +head" if head else " -head"))
+            + steps + ("" if head is None else " +head" if head else " -head"))
+
+
+def _steps_label(cfg: DictConfig) -> str:
+    """`` views`` / `` delta`` where a run's steps are not its task's default
+    (:attr:`~vacerl_rl.envs.TaskSpec.step_input`; a run that left ``causal.step_input`` unset took it).
+
+    Examples:
+        >>> _steps_label(OmegaConf.create({"task": {"id": "MG-2"}, "causal": {"step_input": "observation"}}))
+        ' views'
+        >>> _steps_label(OmegaConf.create({"task": {"id": "MG-2"}, "causal": {"step_input": None}}))
+        ''
+    """
+    task = TASKS.get(str(cfg.get("task", {}).get("id", "")))
+    steps = cfg.get("causal", {}).get("step_input", None)
+    if task is None or steps in (None, task.step_input):
+        return ""
+    return " views" if steps == "observation" else f" {steps}"
 
 
 def idle_switch_fires(heights: Sequence[int]) -> bool:

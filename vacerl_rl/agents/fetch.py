@@ -11,8 +11,6 @@ run gives.
 
 from __future__ import annotations
 
-import dataclasses
-
 import torch
 from tensordict import TensorDictBase
 
