@@ -1,0 +1,9 @@
+- experiment=table1/mg2
+- algo.num_envs=16
+- algo.n_steps=128
+- eval.every=200000
+- checkpoint.every=100000
+- exploration=vacerl
+- causal=delta
+- seed=1
+- logger.progress=false
