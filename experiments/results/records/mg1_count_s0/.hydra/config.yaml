@@ -1,0 +1,108 @@
+task:
+  id: MG-1
+  noisy_tv: false
+  max_steps: null
+  minihack_obs_key: glyphs_crop
+  downsample: 4
+algo:
+  name: ppo
+  num_envs: 16
+  n_steps: 128
+  batch_size: 64
+  n_epochs: 10
+  lr: 0.0003
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.001
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  normalize_advantage: true
+  hidden: 64
+  target_kl: null
+  compile: null
+exploration:
+  name: count
+  alpha: 0.001
+  simhash_k: 256
+causal:
+  phi_sim: 0.9
+  mode: null
+  encode_above: 1024
+  encode_dim: 128
+  whiten: null
+  action_names: []
+  step_input: observation
+  M: 20
+  lr_tf: 0.001
+  tf_epochs: 20
+  tf_batch: 32
+  tf_length_buckets: true
+  tf_max_episodes: null
+  tf_stop_tol: 0.1
+  tf_attn_dropout: 0.0
+  tf_bf16: false
+  attention_source: decoder
+  warm_start: false
+  min_support: 2
+  score: support_contrast
+  attention_weight: 0.5
+  contrast_weight: 0.5
+  phi_causal: 0.7
+  lr_delta: 0.005
+  lr_eta: 0.005
+  T: 10
+  F_s: 600
+  Q_s: 600
+  H: 20
+  sparsity: 0.05
+  scm_hidden: 128
+  scm_batch: 256
+  scm_struct_batch: 64
+  early_stop_tol: 0.0
+  scm_failures: false
+  rules_in_phase2: false
+  scm_stratify: none
+  empty_parents: marginal
+  attention_order: false
+  reduce_shortcuts: true
+  min_contrast: 0.0
+  min_contrast_z: 2.0
+  contrast_context: true
+  support_order_tol: 0.1
+  support_alternatives: true
+  min_precedence: 0.9
+  min_precedence_z: 1.5
+  explain_away: 0.0
+schedule:
+  head_frames: 2000
+  rebuild_every: 50000
+  buffer_capacity: 500
+  failure_capacity: 100
+  failures_per_success: null
+  unit: frames
+  random_head: null
+logger:
+  tensorboard: false
+  wandb: false
+  wandb_project: vacerl_rl
+  progress: false
+eval:
+  episodes: 50
+  every: 50000
+  deterministic: false
+  num_envs: 10
+checkpoint:
+  every: 50000
+collector:
+  backend: local
+  ray_address: null
+  ray_num_cpus: null
+  cpus_per_worker: 1.0
+  ray_connect_timeout_s: 600.0
+seed: 0
+frames: 500000
+device: cpu
+torch_threads: 1
+resume: null
+stop_after_frames: null

@@ -1,0 +1,8 @@
+- experiment=table1/mg1
+- algo.num_envs=16
+- algo.n_steps=128
+- eval.every=50000
+- checkpoint.every=50000
+- exploration=count
+- seed=0
+- logger.progress=false
