@@ -107,7 +107,7 @@ def main() -> None:
                    help="causal.mode, how steps are matched (MiniGrid's default: exact for delta, obs_cos for views)")
     p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
                    help="further causal settings (YAML values: --set min_contrast_z=2 contrast_context=true)")
-    p.add_argument("--stem", default=None, help="the output files' name (default: from --delta and --mode)")
+    p.add_argument("--stem", default=None, help="the output files' name (default: from --steps and --mode where they are not MG-2's)")
     p.add_argument("--out", default="experiments/results")
     args = p.parse_args()
     extra = causal_settings(args.set)
@@ -121,7 +121,7 @@ def main() -> None:
     options.update(extra)
     default_mode = TASK.step_match_for(args.steps)
     args.mode = args.mode or default_mode
-    args.delta = args.steps == "delta"
+    delta = args.steps == "delta"
     cfg = CausalDiscoveryConfig(M=args.M, mode=args.mode, T=args.T, F_s=args.F_s, Q_s=args.Q_s,
                                 action_names=list(MINIGRID_ACTIONS), step_input=args.steps, **options)
     cd = CausalDiscovery(cfg, n_actions=len(MINIGRID_ACTIONS), seed=args.seed)
@@ -137,7 +137,7 @@ def main() -> None:
     desc = [describe(g, i) for i in range(g.num_nodes)]
     # the root (node 0) is the goal step, the box's pickup: it counts for the relations into it
     # a delta node is the act by what it changed (its first view may show an object it failed to move)
-    seen = [(a, changed(g, i)) for i, (a, _) in enumerate(desc)] if args.delta else desc
+    seen = [(a, changed(g, i)) for i, (a, _) in enumerate(desc)] if delta else desc
     nodes = {name: [i for i in range(g.num_nodes) if seen[i][0] == a and (o is None or o in seen[i][1])]
              for name, (a, o) in KEY_STEPS.items()}
     cmd = (f"python experiments/mg2_scripted_graph.py --episodes {args.episodes} --failures {args.failures} "
@@ -153,7 +153,7 @@ def main() -> None:
              f"{info['episodes']} successful and {info['failures']} failed episodes; score `{info['score']}`; "
              f"{g.num_nodes} nodes, {g.num_edges} edges, {int((g.depth >= 0).sum())} in the tree, height {g.height}; "
              f"{info['phase1_s'] + info['phase2_s'] + info['phase3_s']:.0f} s. The picture: `{stem}.png`"
-             + (" (each node drawn with the view of its first occurrence)." if args.delta else "."),
+             + (" (each node drawn with the view of its first occurrence)." if delta else "."),
              "", "| key step | nodes (#0: the root) | in the tree (depth) |", "|---|---|---|"]
     for name, idx in nodes.items():
         tree = [f"#{i} ({int(g.depth[i])})" for i in idx if int(g.depth[i]) >= 0]
@@ -168,13 +168,13 @@ def main() -> None:
     matched = torch.full(m.shape, -1, dtype=torch.long)
     matched[m] = g.match(g.encode(s_eps["observation"][m], s_eps["action"][m], s_eps["next", "observation"][m]))
     held = [int((matched == i).any(-1).sum()) for i in range(g.num_nodes)]
-    extra = " changed |" if args.delta else ""
+    extra = " changed |" if delta else ""
     lines += ["", f"| node | action | in front |{extra} depth | score "
               "| successes holding it | its effects (learned edges out of it) |", "|---|---|---|" + "---|" * (4 + bool(extra))]
     for i in range(1, g.num_nodes):
         a, o = desc[i]
         effects = ", ".join(f"#{j}" for j in g.adjacency[:, i].nonzero().flatten().tolist()) or "–"
-        ch = f" {changed(g, i)} |" if args.delta else ""
+        ch = f" {changed(g, i)} |" if delta else ""
         lines.append(f"| #{i} | {a} | {o} |{ch} {int(g.depth[i])} | {float(g.scores[i]):.3f} | {held[i]} | {effects} |")
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     log.info("%s", "\n".join(lines[:20]))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import partial
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 import torch
@@ -29,6 +30,9 @@ from vacerl_rl.envs.wrappers import (
     SuccessInfo,
     SymbolCodes,
 )
+
+if TYPE_CHECKING:
+    from vacerl_rl.causal import CausalDiscoveryConfig
 
 __all__ = ["TaskSpec", "TASKS", "STEP_MATCH", "DELTA_FAMILIES", "make_env", "make_gym_env", "MINIGRID_ACTIONS", "ACTION_NAMES", "task_action_names"]
 
@@ -100,7 +104,7 @@ class TaskSpec:
         """
         return "exact" if step_input == "delta" and self.family in DELTA_FAMILIES else STEP_MATCH[self.family]
 
-    def steps_config(self, causal):
+    def steps_config(self, causal: CausalDiscoveryConfig) -> CausalDiscoveryConfig:
         """``causal`` (a :class:`~vacerl_rl.causal.CausalDiscoveryConfig`) with its unset
         ``step_input`` and ``mode`` set to this task's."""
         step_input = causal.step_input or self.step_input
